@@ -1,0 +1,97 @@
+"""The settled bed, measured: free surface, solid fraction, bulk density (pure numpy).
+
+The free surface is where the horizontally averaged solid fraction falls to half
+its bulk value, computed over a central cylinder that excludes the wall layers.
+Each sphere contributes its exact slab volume to each height bin, so the profile
+is smooth even for a few thousand grains.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ReadError
+
+
+def read_dump(path: Path) -> dict[str, np.ndarray]:
+    """A LIGGGHTS text dump (one snapshot) as {column: array}."""
+    path = Path(path)
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ReadError(path, f"cannot read dump: {exc}") from None
+    try:
+        start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+    except StopIteration:
+        raise ReadError(path, "no 'ITEM: ATOMS' section") from None
+    cols = lines[start].split()[2:]
+    try:
+        data = np.loadtxt(lines[start + 1:], ndmin=2)
+    except ValueError as exc:
+        raise ReadError(path, f"bad atom rows: {exc}") from None
+    if data.size == 0:
+        raise ReadError(path, "no atoms")
+    if data.shape[1] != len(cols):
+        raise ReadError(path, f"{data.shape[1]} values per row for {len(cols)} columns")
+    return {c: data[:, k] for k, c in enumerate(cols)}
+
+
+def slab_volume(zc: np.ndarray, r: np.ndarray, z1: float, z2: float) -> np.ndarray:
+    """Volume of each sphere (centre height zc, radius r) between heights z1 < z2."""
+    a = np.clip(z1 - zc, -r, r)
+    b = np.clip(z2 - zc, -r, r)
+    return math.pi * ((r**2 * b - b**3 / 3.0) - (r**2 * a - a**3 / 3.0))
+
+
+def solid_fraction_profile(x, y, z, r, radius: float, dz: float, zmax: float | None = None):
+    """(z bin centres, solid fraction) over the cylinder of ``radius`` about the axis."""
+    inside = np.hypot(x, y) <= radius
+    zc, rr = z[inside], r[inside]
+    top = float(zmax if zmax is not None else (z + r).max())
+    edges = np.arange(0.0, top + dz, dz)
+    area = math.pi * radius**2
+    phi = np.array([slab_volume(zc, rr, lo, hi).sum() for lo, hi in zip(edges[:-1], edges[1:])]) / (area * dz)
+    return 0.5 * (edges[:-1] + edges[1:]), phi
+
+
+def free_surface(x, y, z, r, radius: float, dz: float | None = None) -> dict:
+    """Free-surface height, bulk solid fraction and the profile of a settled bed."""
+    r = np.asarray(r, float)
+    dz = dz or float(np.mean(r)) / 10.0
+    centres, phi = solid_fraction_profile(x, y, z, r, radius, dz)
+    top = float((z + r).max())
+    bulk_zone = (centres > 0.2 * top) & (centres < 0.7 * top)
+    if not bulk_zone.any():
+        raise ValueError("bed too shallow to measure a bulk solid fraction")
+    phi_bulk = float(np.median(phi[bulk_zone]))
+    half = 0.5 * phi_bulk
+    above = np.nonzero(phi >= half)[0]
+    k = int(above.max())
+    if k + 1 < len(phi):
+        # linear interpolation between bin k (>= half) and k+1 (< half)
+        f0, f1 = phi[k], phi[k + 1]
+        z_s = centres[k] + (f0 - half) / (f0 - f1) * (centres[k + 1] - centres[k])
+    else:
+        z_s = centres[k]
+    return {"z_surface": float(z_s), "phi_bulk": phi_bulk, "z_top": top, "dz": dz,
+            "profile_z": centres, "profile_phi": phi}
+
+
+def measure_bed(dump_path: Path, bed_radius: float, d_max: float, grain_density: float) -> dict:
+    """Everything the impacts and the report need to know about a settled bed."""
+    d = read_dump(dump_path)
+    grains = d["type"] == 1
+    x, y, z, r = (d[k][grains] for k in ("x", "y", "z", "radius"))
+    core = bed_radius - 2.0 * d_max
+    if core <= 2.0 * d_max:
+        core = 0.5 * bed_radius
+    s = free_surface(x, y, z, r, core)
+    return {
+        "z_surface": s["z_surface"], "phi_bulk": s["phi_bulk"], "z_top": s["z_top"],
+        "bulk_density": s["phi_bulk"] * grain_density, "n_grains": int(grains.sum()),
+        "mean_diameter": float(2 * r.mean()), "core_radius": core,
+        "max_speed": float(np.sqrt(d["vx"] ** 2 + d["vy"] ** 2 + d["vz"] ** 2)[grains].max()) if "vx" in d else None,
+    }

@@ -1,0 +1,92 @@
+"""Surface meshes of impactors as ASCII STL text (pure functions).
+
+The mesh is centred on the origin; the impact deck moves it into place.  A sphere
+is an icosphere (20 * 4^level triangles, vertices on the sphere); a disk is a
+closed cylinder whose axis is z (flat faces down and up).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_PHI = (1.0 + 5.0**0.5) / 2.0
+_ICO_V = [(-1, _PHI, 0), (1, _PHI, 0), (-1, -_PHI, 0), (1, -_PHI, 0), (0, -1, _PHI), (0, 1, _PHI),
+          (0, -1, -_PHI), (0, 1, -_PHI), (_PHI, 0, -1), (_PHI, 0, 1), (-_PHI, 0, -1), (-_PHI, 0, 1)]
+_ICO_F = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
+          (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5),
+          (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+
+
+def icosphere(level: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit icosphere: (vertices (n, 3), faces (m, 3)), outward winding."""
+    verts = [np.array(v, float) / np.linalg.norm(v) for v in _ICO_V]
+    faces = list(_ICO_F)
+    for _ in range(level):
+        cache: dict[tuple[int, int], int] = {}
+
+        def mid(a: int, b: int) -> int:
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                p = verts[a] + verts[b]
+                verts.append(p / np.linalg.norm(p))
+                cache[key] = len(verts) - 1
+            return cache[key]
+
+        new = []
+        for a, b, c in faces:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        faces = new
+    return np.array(verts), np.array(faces, int)
+
+
+def disk_mesh(radius: float, height: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """Closed cylinder of the given radius and height centred on the origin, axis z."""
+    ang = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
+    ring = np.stack([radius * np.cos(ang), radius * np.sin(ang)], axis=1)
+    lo = np.column_stack([ring, np.full(segments, -height / 2)])
+    hi = np.column_stack([ring, np.full(segments, height / 2)])
+    verts = np.vstack([lo, hi, [[0, 0, -height / 2]], [[0, 0, height / 2]]])
+    c_lo, c_hi = 2 * segments, 2 * segments + 1
+    faces = []
+    for k in range(segments):
+        n = (k + 1) % segments
+        faces.append((c_lo, n, k))  # bottom, normal -z
+        faces.append((c_hi, segments + k, segments + n))  # top, normal +z
+        faces.append((k, n, segments + n))  # side
+        faces.append((k, segments + n, segments + k))
+    return verts, np.array(faces, int)
+
+
+def stl_text(name: str, verts: np.ndarray, faces: np.ndarray) -> str:
+    lines = [f"solid {name}"]
+    for a, b, c in faces:
+        p0, p1, p2 = verts[a], verts[b], verts[c]
+        n = np.cross(p1 - p0, p2 - p0)
+        n = n / np.linalg.norm(n)
+        lines.append(f" facet normal {n[0]:.9e} {n[1]:.9e} {n[2]:.9e}")
+        lines.append("  outer loop")
+        for p in (p0, p1, p2):
+            lines.append(f"   vertex {p[0]:.9e} {p[1]:.9e} {p[2]:.9e}")
+        lines.append("  endloop")
+        lines.append(" endfacet")
+    lines.append(f"endsolid {name}")
+    return "\n".join(lines) + "\n"
+
+
+def impactor_stl(shape: str, radius: float, height: float, level: int) -> str:
+    """STL text of an impactor, centred on the origin."""
+    if shape == "sphere":
+        v, f = icosphere(level)
+        return stl_text("sphere", v * radius, f)
+    if shape == "disk":
+        return stl_text("disk", *disk_mesh(radius, height, 16 * 2**level))
+    raise ValueError(f"unknown impactor shape {shape!r}")
+
+
+def read_stl(text: str) -> np.ndarray:
+    """Triangles (m, 3, 3) of an ASCII STL (for tests and pictures)."""
+    pts = [list(map(float, ln.split()[1:4])) for ln in text.splitlines() if ln.strip().startswith("vertex")]
+    return np.array(pts).reshape(-1, 3, 3)

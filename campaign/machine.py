@@ -1,0 +1,80 @@
+"""How LIGGGHTS is started on this machine: the binary, MPI, measured throughput.
+
+A machine profile is separate from what runs (the decks) and where (the
+executors).  Override with environment variables:
+
+    CAMPAIGN_LIGGGHTS   the LIGGGHTS binary (default: liggghts)
+    CAMPAIGN_MPIRUN     the MPI launcher (default: mpirun)
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass, field, replace
+
+from .errors import SetupError
+
+# Particle-steps per core-second, measured on this project's 2-core machines
+# (2026-12-13, hertz/history + cdt rolling friction, 31k grains, 2 ranks):
+# settling a bed 4.8e6, an impact with a mesh impactor 3.6e6.  bench/throughput.py re-measures.
+THROUGHPUT_BED = 4.8e6
+THROUGHPUT_IMPACT = 3.6e6
+
+
+@dataclass(frozen=True)
+class Machine:
+    liggghts: str = "liggghts"
+    mpirun: str = "mpirun"
+    mpi_args: tuple[str, ...] = ()
+    line_buffer: bool = True  # stdbuf -oL: keeps ERROR text that MPI_Abort would lose on a pipe
+    throughput_bed: float = THROUGHPUT_BED
+    throughput_impact: float = THROUGHPUT_IMPACT
+
+    @classmethod
+    def from_env(cls) -> "Machine":
+        m = cls()
+        if os.environ.get("CAMPAIGN_LIGGGHTS"):
+            m = replace(m, liggghts=os.environ["CAMPAIGN_LIGGGHTS"])
+        if os.environ.get("CAMPAIGN_MPIRUN"):
+            m = replace(m, mpirun=os.environ["CAMPAIGN_MPIRUN"])
+        return m
+
+    def binary(self) -> str:
+        path = shutil.which(self.liggghts)
+        if not path:
+            raise SetupError(f"LIGGGHTS binary {self.liggghts!r} not found on PATH "
+                             "(install it with: apt-get install liggghts openmpi-bin, or run ./setup.sh)")
+        return path
+
+    def version(self) -> str:
+        """The banner of the binary, e.g. 'LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26-19:42:32'."""
+        exe = self.binary()
+        try:
+            out = subprocess.run([exe, "-h"], capture_output=True, text=True, timeout=60).stdout
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise SetupError(f"cannot run {exe} -h: {exc}") from None
+        for line in out.splitlines():
+            if line.startswith("LIGGGHTS") and "Version" in line:
+                inner = line.split("(", 1)[-1].rstrip(")")
+                return inner.replace("Version ", "").split(" by ")[0].strip()
+        raise SetupError(f"{exe} -h printed no LIGGGHTS version banner")
+
+    def command(self, deck: str, ranks: int = 1) -> list[str]:
+        """The argv that runs ``deck`` in the current folder with ``ranks`` MPI ranks."""
+        exe = self.binary()
+        core = [exe, "-in", deck, "-log", "log.liggghts"]
+        if ranks > 1:
+            mpi = shutil.which(self.mpirun)
+            if not mpi:
+                raise SetupError(f"MPI launcher {self.mpirun!r} not found (apt-get install openmpi-bin)")
+            extra = list(self.mpi_args)
+            if os.geteuid() == 0:
+                extra.append("--allow-run-as-root")
+            if ranks > (os.cpu_count() or 1):
+                extra.append("--oversubscribe")
+            core = [mpi, "-np", str(ranks), *extra, *core]
+        if self.line_buffer and shutil.which("stdbuf"):
+            core = ["stdbuf", "-oL", "-eL", *core]
+        return core

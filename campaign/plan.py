@@ -1,0 +1,264 @@
+"""From a spec to runs: expand the sweep, size each scene, group impacts onto shared beds.
+
+A run's parameters are a frozen dataclass holding every number its deck needs
+(nothing is looked up while rendering).  Beds are runs too: impacts that share a
+material, container, fidelity, seed and grain sizes share one bed, sized for the
+most demanding of them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+from .catalog import SOLIDS, Container, Impactor, Material
+from .scene import FIDELITY, G_EARTH, Case, Scene, settle_estimate, size_scene, solid_modulus
+from .spec import Spec
+
+BED_INSERT_FRACTION = 0.30  # solid fraction of the random insertion before settling
+DT_WARN_FACTOR = 1.25  # LIGGGHTS' own check warns when dt exceeds 1.25x the level's fraction
+GHOST_DIAMETER_FACTOR = 0.5  # ghost atom carrying the impactor's mass: this * smallest grain
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Per-atom-type material tables; types: 1 grains, 2 impactor, 3 wall.  Matrices row-major."""
+
+    youngs: tuple[float, float, float]
+    poisson: tuple[float, float, float]
+    restitution: tuple[float, ...]
+    friction: tuple[float, ...]
+    rolling: tuple[float, ...]
+
+
+def _matrix(gg, gi, gw):
+    # impactor-wall and wall-wall never touch; give them the grain-wall values
+    return (gg, gi, gw, gi, gi, gw, gw, gw, gw)
+
+
+def contacts_for(material: Material, impactor: Impactor | None, container: Container, wall_is_real: bool) -> Contacts:
+    """Contact tables.  A virtual wall (the scene is narrower than the container) is grain-like."""
+    E_g, nu_g = material.youngs_modulus, material.poisson
+    if impactor is None:
+        E_i, nu_i, e_i, f_i, r_i = E_g, nu_g, material.restitution, material.friction, material.rolling_friction
+    else:
+        s = SOLIDS[impactor.material]
+        E_i, nu_i = solid_modulus(s, material), s.poisson
+        e_i, f_i, r_i = s.restitution_with_grains, s.friction_with_grains, s.rolling_friction_with_grains
+    if wall_is_real:
+        w = SOLIDS[container.material]
+        E_w, nu_w = solid_modulus(w, material), w.poisson
+        e_w, f_w, r_w = w.restitution_with_grains, w.friction_with_grains, w.rolling_friction_with_grains
+    else:
+        E_w, nu_w, e_w, f_w, r_w = E_g, nu_g, material.restitution, material.friction, material.rolling_friction
+    return Contacts(
+        youngs=(E_g, E_i, E_w), poisson=(nu_g, nu_i, nu_w),
+        restitution=_matrix(material.restitution, e_i, e_w),
+        friction=_matrix(material.friction, f_i, f_w),
+        rolling=_matrix(material.rolling_friction, r_i, r_w),
+    )
+
+
+@dataclass(frozen=True)
+class BedParams:
+    material: str
+    container: str
+    fidelity: str
+    seed: int
+    seeds: tuple[int, ...]  # primes > 10000 for LIGGGHTS' random streams
+    grain_bins: tuple[tuple[float, float], ...]  # (diameter, number fraction)
+    grain_density: float
+    bed_radius: float
+    bed_depth: float  # target depth of the settled bed
+    wall_is_real: bool
+    box: tuple[float, float, float, float, float, float]
+    insert_radius: float
+    insert_zlo: float
+    insert_zhi: float
+    mass_in_region: float
+    timestep: float
+    dt_warn: float  # LIGGGHTS warns above this fraction of the Rayleigh or Hertz time
+    skin: float
+    g: float
+    contacts: Contacts
+    settle_ke: float  # J per grain: settled below this mean kinetic energy
+    check_every: int  # steps between settle checks
+    min_settle_steps: int
+    max_settle_steps: int
+    n_grains_estimate: int
+
+    kind = "bed"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ImpactParams:
+    bed_dir: str  # folder name of the bed run, a sibling of this run's folder
+    bed_radius: float
+    wall_is_real: bool
+    box: tuple[float, float, float, float, float, float]
+    grain_density: float
+    impactor: str
+    shape: str
+    radius: float
+    mass: float
+    height: float
+    v_c: float
+    g_eff: float
+    g_bed: float
+    relax_steps: int  # bed relaxes under g_eff this long before the impact (0 if g_eff == g_bed)
+    contacts: Contacts
+    timestep: float
+    dt_warn: float
+    skin: float
+    gap: float
+    v_start: float
+    mesh_level: int
+    ghost_diameter: float
+    ghost_density: float
+    output_every: int
+    max_steps: int
+    chunk_steps: int
+    rest_speed: float
+    rest_chunks: int
+
+    kind = "impact"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class PlannedImpact:
+    case: Case
+    scene: Scene
+    params: ImpactParams
+
+
+@dataclass(frozen=True)
+class PlannedBed:
+    params: BedParams
+    impacts: tuple[int, ...]  # indices into Plan.impacts
+
+
+@dataclass(frozen=True)
+class Plan:
+    spec: Spec
+    beds: tuple[PlannedBed, ...]
+    impacts: tuple[PlannedImpact, ...]
+
+
+def _is_prime(n: int) -> bool:
+    if n < 2:
+        return False
+    for p in range(2, int(n**0.5) + 1):
+        if n % p == 0:
+            return False
+    return True
+
+
+def primes_for(seed: int, count: int = 12) -> tuple[int, ...]:
+    """Distinct primes > 10000 derived from a user seed (LIGGGHTS requires such seeds)."""
+    out, n = [], 10007 + (seed % 100_000) * 97
+    while len(out) < count:
+        if _is_prime(n):
+            out.append(n)
+        n += 2 if n % 2 else 1
+    return tuple(out)
+
+
+def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_real: bool, top_clearance: float) -> BedParams:
+    mat, fid = spec.material, FIDELITY[spec.fidelity]
+    d_max, d_min = scene.d_max, scene.d_min
+    insert_radius = radius - 0.5 * d_max
+    mass = mat.bulk_density * math.pi * radius**2 * depth
+    column = mass / (scene.grain_density * BED_INSERT_FRACTION * math.pi * insert_radius**2)
+    insert_zlo = 0.5 * d_max
+    insert_zhi = insert_zlo + column
+    ztop = max(insert_zhi, depth * 1.15 + top_clearance) + 2 * d_max
+    half = radius + d_max
+    m_grain = scene.grain_density * math.pi / 6 * scene.d_mean**3
+    # the bed needs only the Rayleigh bound (no impact yet)
+    dt = float(f"{fid.dt_fraction * scene.rayleigh_time:.2e}")
+    t_settle = settle_estimate(depth, G_EARTH, BED_INSERT_FRACTION, mat.packing_fraction)
+    check_every = max(1, int(round(0.01 / dt)))
+    min_steps = int(math.ceil(math.sqrt(2 * column / G_EARTH) / dt / check_every)) * check_every
+    max_steps = int(math.ceil(3 * t_settle / dt / check_every)) * check_every
+    return BedParams(
+        material=mat.id, container=spec.container.id, fidelity=fid.name, seed=spec.seed,
+        seeds=primes_for(spec.seed), grain_bins=scene.grain_bins, grain_density=scene.grain_density,
+        bed_radius=radius, bed_depth=depth, wall_is_real=wall_is_real,
+        box=(-half, half, -half, half, 0.0, ztop),
+        insert_radius=insert_radius, insert_zlo=insert_zlo, insert_zhi=insert_zhi, mass_in_region=mass,
+        timestep=dt, dt_warn=DT_WARN_FACTOR * fid.dt_fraction, skin=scene.skin, g=G_EARTH,
+        contacts=contacts_for(mat, None, spec.container, wall_is_real),
+        settle_ke=fid.settle_ke * m_grain * G_EARTH * scene.d_mean, check_every=check_every,
+        min_settle_steps=min_steps, max_settle_steps=max_steps,
+        n_grains_estimate=int(round(mat.packing_fraction * math.pi * radius**2 * depth
+                                    / sum(f * math.pi / 6 * d**3 for d, f in scene.grain_bins))),
+    )
+
+
+def impact_params(spec: Spec, case: Case, scene: Scene, bed: BedParams, bed_dir: str) -> ImpactParams:
+    fid = FIDELITY[spec.fidelity]
+    imp = case.impactor
+    dt = scene.timestep
+    chunk = max(1, int(round(0.001 / dt)))  # rest checks every ~1 ms
+    max_steps = int(math.ceil(scene.duration_cap / dt / chunk)) * chunk
+    ghost_d = GHOST_DIAMETER_FACTOR * scene.d_min
+    relax = 0 if abs(case.g_eff - bed.g) < 1e-9 else int(math.ceil(0.02 / dt))
+    return ImpactParams(
+        bed_dir=bed_dir, bed_radius=bed.bed_radius, wall_is_real=bed.wall_is_real, box=bed.box,
+        grain_density=scene.grain_density,
+        impactor=imp.id, shape=imp.shape, radius=imp.radius, mass=imp.mass, height=imp.height,
+        v_c=case.v_c, g_eff=case.g_eff, g_bed=bed.g, relax_steps=relax,
+        contacts=contacts_for(case.material, imp, case.container, bed.wall_is_real),
+        timestep=dt, dt_warn=DT_WARN_FACTOR * fid.dt_fraction, skin=scene.skin, gap=scene.gap, v_start=scene.v_start, mesh_level=fid.mesh_level,
+        ghost_diameter=ghost_d, ghost_density=imp.mass / (math.pi / 6 * ghost_d**3),
+        output_every=scene.output_every, max_steps=max_steps, chunk_steps=chunk,
+        rest_speed=max(0.01, fid.rest_speed_fraction * case.v_c),
+        rest_chunks=max(1, int(round(fid.rest_time / (chunk * dt)))),
+    )
+
+
+def cases(spec: Spec) -> list[Case]:
+    return [Case(impactor=i, material=spec.material, container=spec.container, v_c=v, g_eff=g)
+            for i, g, v in itertools.product(spec.impactors, spec.g_eff, spec.v_c)]
+
+
+def make_plan(spec: Spec, liggghts_version: str) -> Plan:
+    """Expand a spec into beds and impacts (pure: the version is given, not looked up).
+
+    A bed's folder name is its identity hash, which the impacts' decks refer to.
+    """
+    from .store import run_dir_name
+
+    def bed_dir_of(p):
+        return run_dir_name(p, liggghts_version)
+
+    fid = FIDELITY[spec.fidelity]
+    all_cases = cases(spec)
+    scenes = [size_scene(c, fid) for c in all_cases]
+    groups: dict[tuple, list[int]] = {}
+    for k, sc in enumerate(scenes):
+        groups.setdefault(sc.grain_bins, []).append(k)
+
+    beds, impacts = [], [None] * len(all_cases)
+    for bins, members in groups.items():
+        radius = max(scenes[k].bed_radius for k in members)
+        depth = max(scenes[k].bed_depth for k in members)
+        wall_real = any(scenes[k].wall_is_real for k in members)
+        clearance = max(2 * all_cases[k].impactor.radius + all_cases[k].impactor.height + scenes[k].gap
+                        for k in members) + 0.01
+        bp = bed_params(spec, scenes[members[0]], radius, depth, wall_real, clearance)
+        bdir = bed_dir_of(bp)
+        for k in members:
+            sc = replace(scenes[k], bed_radius=radius, bed_depth=depth, wall_is_real=wall_real,
+                         n_grains=bp.n_grains_estimate,
+                         impact_particle_steps=float(scenes[k].impact_steps) * bp.n_grains_estimate)
+            impacts[k] = PlannedImpact(all_cases[k], sc, impact_params(spec, all_cases[k], sc, bp, bdir))
+        beds.append(PlannedBed(bp, tuple(members)))
+    return Plan(spec=spec, beds=tuple(beds), impacts=tuple(impacts))

@@ -1,0 +1,141 @@
+"""From the impactor's history to the paper's derived quantities (pure numpy).
+
+Conventions (as in Goldman & Umbanhowar 2008): z is up; the acceleration
+a = dv_z/dt is positive while the grains decelerate the falling impactor; depth
+is measured from the initial free surface down to the impactor's lowest point.
+
+The history written by the impact deck has, every output interval Delta:
+t, z_low (lowest point), v_z (both at t) and F_z, the grains' contact force on
+the impactor averaged over (t - Delta, t].  The acceleration is the finite
+difference a = (v_k - v_{k-1}) / Delta, placed at the interval's middle; it
+agrees with F_z/m - g up to the velocity-Verlet half steps at the interval ends.
+
+Definitions:
+
+* impact instant t_i: the lowest point crosses the free surface (interpolated);
+  v_c is -v_z there;
+* arrest t_a: the first zero crossing of v_z after t_i (the paper: "the object
+  comes to rest, v = 0"); t_c = t_a - t_i; d = depth at t_a;
+* a(t) is smoothed over ``SMOOTH_WINDOW`` (1 ms, the 1 kHz bandwidth of the
+  paper's ADXL150 accelerometer) before peaks are read;
+* a_peak: the maximum of smoothed a between t_i and t_a;
+* a_stop: the size of the drop of a as the impactor comes to rest, i.e. the
+  plateau of a just before arrest: the median of smoothed a while
+  -min(0.25 m/s, 0.3 v_c) < v_z < 0 (the paper: "at very low velocities
+  (v < 0.25 m/s) a becomes constant - this is the regime of a_stop").
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ReadError
+
+SMOOTH_WINDOW = 1e-3  # s
+STOP_WINDOW_SPEED = 0.25  # m/s
+HISTORY_COLUMNS = ("t", "z_low", "v_z", "F_z", "ke_grains", "dt_over_rayleigh", "dt_over_hertz")
+
+
+def read_history(path: Path) -> dict[str, np.ndarray]:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ReadError(path, f"cannot read history: {exc}") from None
+    rows = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
+    if len(rows) < 3:
+        raise ReadError(path, f"history has {len(rows)} rows; at least 3 needed")
+    try:
+        data = np.array([[float(v) for v in ln.split()] for ln in rows])
+    except ValueError as exc:
+        raise ReadError(path, f"non-numeric history row: {exc}") from None
+    if data.ndim != 2 or data.shape[1] != len(HISTORY_COLUMNS):
+        raise ReadError(path, f"expected {len(HISTORY_COLUMNS)} columns {HISTORY_COLUMNS}")
+    if not np.all(np.isfinite(data)):
+        raise ReadError(path, "history contains NaN or infinite values")
+    return {c: data[:, k] for k, c in enumerate(HISTORY_COLUMNS)}
+
+
+def smooth(y: np.ndarray, n: int) -> np.ndarray:
+    """Centred moving average over n samples (edges use the samples available)."""
+    if n <= 1:
+        return y.copy()
+    kernel = np.ones(n)
+    num = np.convolve(y, kernel, mode="same")
+    den = np.convolve(np.ones_like(y), kernel, mode="same")
+    return num / den
+
+
+def _crossing(t, y, level, start, rising):
+    """First interpolated time at index >= start where y crosses ``level``."""
+    y = y - level
+    for k in range(max(start, 1), len(y)):
+        a, b = y[k - 1], y[k]
+        if (rising and a < 0 <= b) or (not rising and a > 0 >= b):
+            frac = 0.0 if a == b else a / (a - b)
+            return t[k - 1] + frac * (t[k] - t[k - 1]), k
+    return math.nan, None
+
+
+def kinematics(hist: dict, mass: float, g: float, z_surface: float) -> dict[str, np.ndarray]:
+    """Series: t, depth, v, and a (with its time base t_a at interval midpoints)."""
+    t, z, v, F = hist["t"], hist["z_low"], hist["v_z"], hist["F_z"]
+    dt_out = np.diff(t, prepend=t[0] - (t[1] - t[0]))
+    t_mid = t - 0.5 * dt_out
+    a = np.empty_like(v)
+    a[1:] = np.diff(v) / np.diff(t)
+    a[0] = F[0] / mass - g
+    return {"t": t, "depth": z_surface - z, "v": v, "a": a, "t_a": t_mid, "F": F}
+
+
+def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -> dict:
+    """The derived quantities of one impact, with diagnostics; NaN where undefined."""
+    k = kinematics(hist, mass, g, z_surface)
+    t, depth, v, a, t_mid = k["t"], k["depth"], k["v"], k["a"], k["t_a"]
+    dt_out = float(np.median(np.diff(t)))
+    a_s = smooth(a, max(1, int(round(SMOOTH_WINDOW / dt_out))))
+    out = {"arrested": False, "impacted": False}
+
+    t_i, i0 = _crossing(t, depth, 0.0, 1, rising=True)
+    if i0 is None:
+        return {**out, "d": math.nan, "t_c": math.nan, "a_peak": math.nan, "a_stop": math.nan,
+                "v_c_measured": math.nan, "t_impact": math.nan, "t_arrest": math.nan, "t_peak": math.nan,
+                "max_depth": float(depth.max()), "final_depth": float(depth[-1])}
+    out["impacted"] = True
+    v_c = -float(np.interp(t_i, t, v))
+    t_a, ia = _crossing(t, v, 0.0, i0, rising=True)
+    if ia is None:
+        ia = len(t) - 1
+        d = float(depth[i0:].max())
+    else:
+        out["arrested"] = True
+        d = float(np.interp(t_a, t, depth))
+    window = (t_mid >= t_i) & (t_mid <= (t_a if out["arrested"] else t[-1]))
+    if window.any():
+        kpk = int(np.argmax(np.where(window, a_s, -np.inf)))
+        a_peak, t_peak = float(a_s[kpk]), float(t_mid[kpk] - t_i)
+    else:
+        a_peak = t_peak = math.nan
+    a_stop = math.nan
+    if out["arrested"]:
+        vw = min(STOP_WINDOW_SPEED, 0.3 * v_c)
+        # velocity at the midpoints, to match a's time base
+        v_mid = np.interp(t_mid, t, v)
+        sel = (t_mid >= t_i) & (t_mid <= t_a) & (v_mid > -vw) & (v_mid < 0)
+        if sel.sum() >= 2:
+            a_stop = float(np.median(a_s[sel]))
+    out.update({
+        "d": d, "t_c": float(t_a - t_i) if out["arrested"] else math.nan,
+        "a_peak": a_peak, "t_peak": t_peak, "a_stop": a_stop,
+        "v_c_measured": v_c, "t_impact": float(t_i), "t_arrest": float(t_a) if out["arrested"] else math.nan,
+        "max_depth": float(depth.max()), "final_depth": float(depth[-1]),
+        "d_over_R": d / radius,
+    })
+    return out
+
+
+def finite_quantities(q: dict) -> bool:
+    return all(isinstance(q.get(k), float) and math.isfinite(q[k]) for k in ("d", "t_c", "a_peak", "a_stop"))

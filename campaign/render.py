@@ -1,0 +1,109 @@
+"""Rendering decks and scripts: pure functions of frozen parameters, returning {filename: text}.
+
+Jinja runs with StrictUndefined and no autoescape; every number goes through a
+tested filter (``num``, ``int``) that refuses NaN, infinities and non-numbers, so
+no text from a spec can reach a deck except as a validated number.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+
+import jinja2
+
+from .errors import SetupError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+TEMPLATE_DIR = REPO_ROOT / "templates"
+
+
+def fmt_num(value, digits: int = 10) -> str:
+    """A float as LIGGGHTS reads it: shortest form up to ``digits`` significant digits."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(f"num filter: not a number: {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"num filter: not finite: {value!r}")
+    text = format(float(value), f".{digits}g")
+    if text == "-0":
+        text = "0"
+    return text
+
+
+def fmt_int(value) -> str:
+    if isinstance(value, bool):
+        raise TypeError(f"int filter: not an integer: {value!r}")
+    if isinstance(value, float):
+        if not value.is_integer():
+            raise ValueError(f"int filter: not an integer: {value!r}")
+        value = int(value)
+    if not isinstance(value, int):
+        raise TypeError(f"int filter: not an integer: {value!r}")
+    return str(value)
+
+
+def fmt_nums(values, digits: int = 10) -> str:
+    return " ".join(fmt_num(v, digits) for v in values)
+
+
+def make_env(user_dir: Path | None = None) -> jinja2.Environment:
+    """The Jinja environment: the user's folder (if any) first, then the package templates."""
+    paths = []
+    if user_dir is not None:
+        paths.append(str(user_dir))
+    env_dir = os.environ.get("CAMPAIGN_TEMPLATES")
+    if env_dir:
+        paths.append(env_dir)
+    paths.append(str(TEMPLATE_DIR))
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(paths),
+        undefined=jinja2.StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["num"] = fmt_num
+    env.filters["int"] = fmt_int
+    env.filters["nums"] = fmt_nums
+    return env
+
+
+def template_source(name: str, env: jinja2.Environment | None = None) -> str:
+    env = env or make_env()
+    try:
+        src, _, _ = env.loader.get_source(env, name)
+    except jinja2.TemplateNotFound:
+        raise SetupError(f"template {name} not found in {TEMPLATE_DIR}") from None
+    return src
+
+
+def render_template(name: str, context: dict, env: jinja2.Environment | None = None) -> str:
+    env = env or make_env()
+    try:
+        return env.get_template(name).render(**context)
+    except jinja2.TemplateNotFound:
+        raise SetupError(f"template {name} not found in {TEMPLATE_DIR}") from None
+    except jinja2.UndefinedError as exc:
+        raise SetupError(f"template {name}: {exc}") from None
+
+
+def _context(params) -> dict:
+    return asdict(params) if is_dataclass(params) else dict(params)
+
+
+def render_bed(params) -> dict[str, str]:
+    """The bed deck of a BedParams: {'in.bed': text}."""
+    return {"in.bed": render_template("bed.in.j2", {"p": _context(params)})}
+
+
+def render_impact(params) -> dict[str, str]:
+    """The impact deck of an ImpactParams: {'in.impact': text, 'impactor.stl': text}."""
+    from .geometry import impactor_stl
+
+    ctx = _context(params)
+    files = {"in.impact": render_template("impact.in.j2", {"p": ctx})}
+    files["impactor.stl"] = impactor_stl(params.shape, params.radius, params.height, params.mesh_level)
+    return files

@@ -1,0 +1,256 @@
+"""The scene model: from a case and a fidelity level, the smallest scene that answers it.
+
+Pure functions only.  A *case* is what the user asked for (impactor, material,
+container, v_c, g_eff); a *scene* is what LIGGGHTS simulates for it (grain sizes,
+bed radius and depth, time step, duration, output) and what that costs.
+
+Predictions used for sizing come from the paper (Goldman & Umbanhowar 2008):
+
+* penetration depth, Eq. (dscale): d = C1 v_c sqrt(R rho_s/(g rho_g)) + C2 (rho_s/rho_g)^0.59 R^0.75,
+  with C1, C2 fitted to Fig. 2 (bronze R = 1.91 cm into glass beads, slope 0.0189 s,
+  intercept 0.0185 m): C1 = 0.204, C2 = 0.150 m^0.25;
+* plateau collision time, Eq. (t0scaling): t_0 = K (rho_s/rho_g)^(1/4) sqrt(R/g), K = 1.05
+  from Fig. 8 (0.045 s for the nylon series, 0.075 s for steel R = 1.98 cm at g).
+
+rho_g is the bulk density of the medium (Table I), as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from .catalog import Container, Impactor, Material, Solid
+
+G_EARTH = 9.81
+C1_DEPTH = 0.204
+C2_DEPTH = 0.150
+K_T0 = 1.05
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """A named level of the scene model: every choice that trades cost for accuracy."""
+
+    name: str
+    r_over_d: float  # impactor radius / mean model grain diameter (sets coarse-graining)
+    n_size_bins: int  # polydispersity: grain diameters uniform over the range, in this many bins
+    wall_factor: float  # bed radius = wall_factor * R (or the real wall if narrower)
+    bottom_factor: float  # bed depth = predicted d + bottom_factor * R (or the real fill)
+    dt_fraction: float  # time step = this fraction of min(Rayleigh, Hertz grain-grain, Hertz grain-impactor)
+    settle_ke: float  # bed settled when mean grain KE < settle_ke * m_grain g d_grain
+    mesh_level: int  # icosphere subdivisions of the sphere's surface mesh
+    output_interval: float  # s, impactor history sampling (force averaged over the interval)
+    duration_factor: float  # time cap = fall through the gap + duration_factor * predicted t_0
+    rest_time: float  # s, stop once the impactor has been at rest this long
+    rest_speed_fraction: float  # at rest: |v_z| < max(0.01 m/s, this * v_c)
+    description: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+FIDELITY: dict[str, Fidelity] = {
+    f.name: f
+    for f in [
+        Fidelity(
+            name="tiny", r_over_d=2.0, n_size_bins=2, wall_factor=2.0, bottom_factor=1.0,
+            dt_fraction=0.25, settle_ke=3e-4, mesh_level=2, output_interval=2e-4,
+            duration_factor=2.5, rest_time=0.005, rest_speed_fraction=0.03,
+            description="tests only: a few thousand grains, answers are qualitative",
+        ),
+        Fidelity(
+            name="draft", r_over_d=4.5, n_size_bins=3, wall_factor=3.0, bottom_factor=2.0,
+            dt_fraction=0.25, settle_ke=1e-4, mesh_level=3, output_interval=1e-4,
+            duration_factor=3.0, rest_time=0.01, rest_speed_fraction=0.02,
+            description="laptop level: R/d = 4.5, wall at 3R, bottom 2R below the predicted depth",
+        ),
+        Fidelity(
+            name="standard", r_over_d=6.5, n_size_bins=4, wall_factor=4.0, bottom_factor=2.5,
+            dt_fraction=0.2, settle_ke=5e-5, mesh_level=3, output_interval=1e-4,
+            duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
+            description="workstation level: R/d = 6.5, wall at 4R, bottom 2.5R below the predicted depth",
+        ),
+        Fidelity(
+            name="fine", r_over_d=9.0, n_size_bins=5, wall_factor=5.0, bottom_factor=3.0,
+            dt_fraction=0.15, settle_ke=2e-5, mesh_level=4, output_interval=5e-5,
+            duration_factor=3.5, rest_time=0.02, rest_speed_fraction=0.02,
+            description="cluster level: R/d = 9, wall at 5R, bottom 3R below the predicted depth",
+        ),
+    ]
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One point of a campaign: what the user asked for."""
+
+    impactor: Impactor
+    material: Material
+    container: Container
+    v_c: float
+    g_eff: float
+
+
+# ---------------------------------------------------------------- predictions
+
+def density_ratio(impactor: Impactor, material: Material) -> float:
+    return impactor.density / material.bulk_density
+
+
+def predicted_depth(impactor: Impactor, material: Material, v_c: float, g: float) -> float:
+    """The paper's Eq. (dscale) with C1, C2 fitted to its Fig. 2 (m)."""
+    ratio = density_ratio(impactor, material)
+    R = impactor.radius
+    return C1_DEPTH * v_c * math.sqrt(R * ratio / g) + C2_DEPTH * ratio**0.59 * R**0.75
+
+
+def predicted_t0(impactor: Impactor, material: Material, g: float) -> float:
+    """The paper's t_0 ~ (rho_s/rho_g)^(1/4) sqrt(R/g), prefactor from Fig. 8 (s)."""
+    return K_T0 * density_ratio(impactor, material) ** 0.25 * math.sqrt(impactor.radius / g)
+
+
+# ---------------------------------------------------------------- grains
+
+def coarse_graining(impactor: Impactor, material: Material, fid: Fidelity) -> float:
+    """Factor on the real grain diameters so that R / d_mean = fid.r_over_d (never below 1)."""
+    return max(1.0, impactor.radius / (fid.r_over_d * material.d_mean))
+
+
+def grain_bins(material: Material, cg: float, n_bins: int) -> tuple[tuple[float, float], ...]:
+    """Model grain diameters and their *number* fractions.
+
+    Uniform in diameter over [d_min, d_max] * cg, discretised at bin centres;
+    bimodal materials get their two sizes in equal numbers.  Mono-sized
+    materials get one bin.
+    """
+    lo, hi = material.d_min * cg, material.d_max * cg
+    if material.size_distribution == "bimodal":
+        return ((lo, 0.5), (hi, 0.5))
+    if hi <= lo * 1.0001 or n_bins <= 1:
+        return ((0.5 * (lo + hi), 1.0),)
+    width = (hi - lo) / n_bins
+    return tuple((lo + (k + 0.5) * width, 1.0 / n_bins) for k in range(n_bins))
+
+
+def mean_grain_volume(bins) -> float:
+    return sum(f * math.pi / 6.0 * d**3 for d, f in bins)
+
+
+# ---------------------------------------------------------------- contact times
+
+def shear_modulus(E: float, nu: float) -> float:
+    return E / (2.0 * (1.0 + nu))
+
+
+def rayleigh_time(radius: float, density: float, E: float, nu: float) -> float:
+    """Rayleigh wave time of a grain (the usual DEM step bound)."""
+    return math.pi * radius * math.sqrt(density / shear_modulus(E, nu)) / (0.1631 * nu + 0.8766)
+
+
+def hertz_time(m1, r1, E1, nu1, m2, r2, E2, nu2, v) -> float:
+    """Duration of a Hertz collision at normal speed v; m2/r2 may be inf (a wall or huge body)."""
+    m_eff = m1 if math.isinf(m2) else m1 * m2 / (m1 + m2)
+    r_eff = r1 if math.isinf(r2) else r1 * r2 / (r1 + r2)
+    E_eff = 1.0 / ((1 - nu1**2) / E1 + (1 - nu2**2) / E2)
+    return 2.87 * (m_eff**2 / (r_eff * E_eff**2 * v)) ** 0.2
+
+
+def solid_modulus(solid: Solid, material: Material) -> float:
+    """DEM modulus of an impactor or wall: its real modulus times the grains' stiffness scale."""
+    return solid.youngs_modulus_real * material.stiffness_scale
+
+
+# ---------------------------------------------------------------- the scene
+
+@dataclass(frozen=True)
+class Scene:
+    fidelity: str
+    coarse_graining: float
+    grain_bins: tuple  # ((diameter m, number fraction), ...)
+    d_mean: float
+    d_min: float
+    d_max: float
+    grain_density: float
+    bed_radius: float
+    bed_depth: float
+    wall_is_real: bool  # the container is narrower than the scene would need
+    bottom_is_real: bool  # the fill is shallower than the scene would need
+    n_grains: int
+    timestep: float
+    rayleigh_time: float
+    hertz_time_gg: float
+    hertz_time_gi: float
+    dt_fraction: float
+    skin: float
+    gap: float  # sphere's lowest point starts this far above the free surface
+    v_start: float  # speed at the start so that it reaches v_c at the surface
+    duration_cap: float
+    output_every: int  # steps between history samples
+    predicted_depth: float
+    predicted_t0: float
+    impact_steps: int  # steps at the cap
+    impact_particle_steps: float
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["grain_bins"] = [list(b) for b in self.grain_bins]
+        return d
+
+
+def size_scene(case: Case, fid: Fidelity) -> Scene:
+    """Derive the scene of one case at one fidelity level (pure)."""
+    imp, mat, cont = case.impactor, case.material, case.container
+    R = imp.radius
+    cg = coarse_graining(imp, mat, fid)
+    bins = grain_bins(mat, cg, fid.n_size_bins)
+    diams = [d for d, _ in bins]
+    d_min, d_max = min(diams), max(diams)
+    d_mean = sum(d * f for d, f in bins)
+    rho_p = mat.particle_density
+
+    d_pred = predicted_depth(imp, mat, case.v_c, case.g_eff)
+    t0_pred = predicted_t0(imp, mat, case.g_eff)
+    want_radius = fid.wall_factor * R + d_max
+    bed_radius = min(cont.radius, want_radius)
+    # depth is measured to the impactor's lowest point: the margin is below that point
+    want_depth = d_pred + fid.bottom_factor * R
+    bed_depth = min(cont.fill_depth, want_depth)
+    volume = math.pi * bed_radius**2 * bed_depth
+    n_grains = int(round(mat.packing_fraction * volume / mean_grain_volume(bins)))
+
+    E_g, nu_g = mat.youngs_modulus, mat.poisson
+    from .catalog import SOLIDS
+
+    solid = SOLIDS[imp.material]
+    E_i = solid_modulus(solid, mat)
+    m_small = rho_p * math.pi / 6 * d_min**3
+    t_r = rayleigh_time(d_min / 2, rho_p, E_g, nu_g)
+    v_rel = max(case.v_c, 0.1)
+    t_gg = hertz_time(m_small, d_min / 2, E_g, nu_g, m_small, d_min / 2, E_g, nu_g, v_rel)
+    r_imp = math.inf if imp.shape == "disk" else R
+    t_gi = hertz_time(m_small, d_min / 2, E_g, nu_g, imp.mass, r_imp, E_i, solid.poisson, v_rel)
+    dt = fid.dt_fraction * min(t_r, t_gg, t_gi)
+    dt = float(f"{dt:.2e}")  # a round number in the deck, still within the fraction
+
+    gap = min(d_max, 0.25 * case.v_c**2 / case.g_eff)
+    v_start = math.sqrt(case.v_c**2 - 2 * case.g_eff * gap)
+    t_fall = gap / max(v_start, 1e-9) if v_start > 0 else math.sqrt(2 * gap / case.g_eff)
+    duration = t_fall + fid.duration_factor * t0_pred
+    output_every = max(1, int(round(fid.output_interval / dt)))
+    steps = int(math.ceil(duration / dt))
+    return Scene(
+        fidelity=fid.name, coarse_graining=cg, grain_bins=bins, d_mean=d_mean, d_min=d_min, d_max=d_max,
+        grain_density=rho_p, bed_radius=bed_radius, bed_depth=bed_depth,
+        wall_is_real=cont.radius < want_radius, bottom_is_real=cont.fill_depth < want_depth,
+        n_grains=n_grains, timestep=dt, rayleigh_time=t_r, hertz_time_gg=t_gg, hertz_time_gi=t_gi,
+        dt_fraction=fid.dt_fraction, skin=0.5 * d_mean, gap=gap, v_start=v_start,
+        duration_cap=duration, output_every=output_every, predicted_depth=d_pred, predicted_t0=t0_pred,
+        impact_steps=steps, impact_particle_steps=float(steps) * n_grains,
+    )
+
+
+def settle_estimate(bed_depth: float, g: float, insert_fraction: float, packing: float) -> float:
+    """Simulated time to settle a poured bed: the fall of the top of the insertion column, twice."""
+    column = bed_depth * packing / insert_fraction
+    return 2.0 * math.sqrt(2.0 * column / g) + 0.1

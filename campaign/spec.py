@@ -1,0 +1,299 @@
+"""Campaign specs: TOML in SI units, validated completely before anything runs.
+
+The contract (see README):
+
+    name = "demo"                 # folder under runs/
+    fidelity = "draft"            # a level of campaign.scene.FIDELITY
+    [bed]
+    material = "glass-beads"      # catalogue id, or an inline table of properties
+    container = "pvc-bucket"      # catalogue id, or inline {diameter = 0.285, height = 0.38}
+    seed = 1
+    [sweep]                       # the full product of the axes
+    impactor = ["bronze-sphere-1.9"]   # ids, or inline {shape, radius, mass, material}
+    v_c = [0.5, 1.0, 2.0]         # m/s
+    g_eff = [9.81]                # m/s^2
+    [run]                         # optional
+    ranks_per_run = 1             # MPI ranks of each LIGGGHTS process
+
+Every error is a SpecError naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from . import catalog
+from .catalog import Container, Impactor, Material
+from .errors import SpecError
+from .scene import FIDELITY
+
+NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
+TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run"}
+BED_KEYS = {"material", "container", "seed"}
+SWEEP_KEYS = {"impactor", "v_c", "g_eff"}
+RUN_KEYS = {"ranks_per_run", "max_retries", "hang_timeout", "redo_flagged"}
+
+V_RANGE = (0.05, 10.0)  # m/s; the paper spans 0.4-7
+G_RANGE = (0.2, 30.0)  # m/s^2; the paper spans ~0.05 g to g
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    ranks_per_run: int = 1
+    max_retries: int = 2
+    hang_timeout: float = 600.0  # s without log progress before a run is killed
+    redo_flagged: bool = False
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    fidelity: str
+    material: Material
+    container: Container
+    seed: int
+    impactors: tuple[Impactor, ...]
+    v_c: tuple[float, ...]
+    g_eff: tuple[float, ...]
+    run: RunOptions = field(default_factory=RunOptions)
+    description: str = ""
+    source: str = ""  # the file it came from, for messages
+
+
+# ------------------------------------------------------------------ checkers
+
+def _where(source):
+    return source or None
+
+
+def _number(key, value, lo, hi, source, *, lo_open=True, integer=False):
+    """A finite number within (lo, hi] (or [lo, hi] with lo_open=False)."""
+    kind = "an integer" if integer else "a number"
+    lo_txt = "(" if lo_open else "["
+    allowed = f"{kind} in {lo_txt}{lo:g}, {hi:g}]"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpecError(key, value, f"must be {allowed}", source)
+    if integer and not isinstance(value, int):
+        raise SpecError(key, value, f"must be {allowed}", source)
+    if not math.isfinite(value):
+        raise SpecError(key, value, f"must be finite: {allowed}", source)
+    if value < lo or (lo_open and value == lo) or value > hi:
+        raise SpecError(key, value, f"out of range: {allowed}", source)
+    return value if integer else float(value)
+
+
+def _string(key, value, pattern, allowed, source):
+    if not isinstance(value, str):
+        raise SpecError(key, value, f"must be a string: {allowed}", source)
+    if not pattern.match(value):
+        raise SpecError(key, value, allowed, source)
+    return value
+
+
+def _choice(key, value, choices, source):
+    if not isinstance(value, str) or value not in choices:
+        raise SpecError(key, value, "allowed: " + ", ".join(sorted(choices)), source)
+    return value
+
+
+def _table(key, value, source):
+    if not isinstance(value, dict):
+        raise SpecError(key, value, "must be a table", source)
+    return value
+
+
+def _keys(key, table, allowed, source, required=()):
+    for k in table:
+        if k not in allowed:
+            prefix = f"{key}." if key else ""
+            raise SpecError(f"{prefix}{k}", table[k], "unknown key; allowed: " + ", ".join(sorted(allowed)), source)
+    for k in required:
+        if k not in table:
+            prefix = f"{key}." if key else ""
+            raise SpecError(f"{prefix}{k}", None, "missing (required)", source)
+
+
+def _axis(key, value, source):
+    if not isinstance(value, list):
+        value = [value] if not isinstance(value, dict) else value
+    if not isinstance(value, list):
+        raise SpecError(key, value, "must be a list", source)
+    if not value:
+        raise SpecError(key, value, "empty sweep: give at least one value", source)
+    if len(value) > 1000:
+        raise SpecError(key, f"<{len(value)} values>", "at most 1000 values per axis", source)
+    return value
+
+
+def _no_duplicates(key, values, source, ident=lambda v: v):
+    seen = set()
+    for v in values:
+        k = ident(v)
+        if k in seen:
+            raise SpecError(key, v, "duplicate value in the sweep axis", source)
+        seen.add(k)
+
+
+# ------------------------------------------------------------------ inline entries
+
+MATERIAL_FIELDS = {
+    # key: (lo, hi, default or None if required, lo_open)
+    "d_min": (1e-5, 0.02, None),
+    "d_max": (1e-5, 0.02, None),
+    "bulk_density": (100.0, 20000.0, None),
+    "repose_deg": (0.0, 60.0, 25.0),
+    "packing_fraction": (0.3, 0.74, 0.6),
+    "youngs_modulus_real": (1e6, 1e12, 1e10),
+    "poisson": (0.0, 0.5, 0.3),
+    "restitution": (0.05, 1.0, 0.8),
+    "friction": (0.0, 2.0, 0.4),
+    "rolling_friction": (0.0, 1.0, 0.05),
+}
+
+
+def _inline_material(key, t, source) -> Material:
+    allowed = set(MATERIAL_FIELDS) | {"id", "name", "shape", "size_distribution"}
+    _keys(key, t, allowed, source, required=("d_min", "d_max", "bulk_density"))
+    vals = {}
+    for k, (lo, hi, default) in MATERIAL_FIELDS.items():
+        lo_open = k not in ("repose_deg", "poisson", "friction", "rolling_friction")
+        vals[k] = _number(f"{key}.{k}", t[k], lo, hi, source, lo_open=lo_open) if k in t else default
+    if vals["d_min"] > vals["d_max"]:
+        raise SpecError(f"{key}.d_min", vals["d_min"], f"must not exceed {key}.d_max = {vals['d_max']:g}", source)
+    dist = _choice(f"{key}.size_distribution", t.get("size_distribution", "uniform"), {"uniform", "bimodal"}, source)
+    shape = _string(f"{key}.shape", t.get("shape", "sphere"), ID_RE, "lower-case letters, digits, '-', '_', '.'", source)
+    mid = t.get("id")
+    if mid is None:
+        mid = f"custom-{vals['d_min'] * 1e3:g}-{vals['d_max'] * 1e3:g}mm-{vals['bulk_density']:g}"
+    mid = _string(f"{key}.id", mid, ID_RE, "lower-case letters, digits, '-', '_', '.' (at most 64)", source)
+    name = t.get("name", mid)
+    _string(f"{key}.name", name, re.compile(r"^[A-Za-z0-9 _.,()/-]{1,80}$"), "letters, digits, spaces and _.,()/- (at most 80)", source)
+    return Material(id=mid, name=name, size_distribution=dist, shape=shape, **vals)
+
+
+def _inline_container(key, t, source) -> Container:
+    allowed = {"id", "name", "diameter", "height", "fill_depth", "wall_thickness", "material"}
+    _keys(key, t, allowed, source, required=("diameter", "height"))
+    diameter = _number(f"{key}.diameter", t["diameter"], 0.01, 5.0, source)
+    height = _number(f"{key}.height", t["height"], 0.01, 5.0, source)
+    fill = _number(f"{key}.fill_depth", t.get("fill_depth", 0.9 * height), 0.005, height, source)
+    wall = _number(f"{key}.wall_thickness", t.get("wall_thickness", 0.003), 0.0, 0.1, source, lo_open=False)
+    solid = _choice(f"{key}.material", t.get("material", "pvc"), catalog.SOLIDS, source)
+    cid = t.get("id", f"custom-{diameter * 100:g}x{height * 100:g}cm")
+    cid = _string(f"{key}.id", cid, ID_RE, "lower-case letters, digits, '-', '_', '.' (at most 64)", source)
+    name = t.get("name", cid)
+    _string(f"{key}.name", name, re.compile(r"^[A-Za-z0-9 _.,()/-]{1,80}$"), "letters, digits, spaces and _.,()/- (at most 80)", source)
+    return Container(id=cid, name=name, diameter=diameter, height=height, wall_thickness=wall,
+                     material=solid, fill_depth=fill)
+
+
+def _inline_impactor(key, t, source) -> Impactor:
+    allowed = {"id", "shape", "radius", "mass", "material", "height"}
+    _keys(key, t, allowed, source, required=("shape", "radius", "mass", "material"))
+    shape = _choice(f"{key}.shape", t["shape"], {"sphere", "disk"}, source)
+    radius = _number(f"{key}.radius", t["radius"], 0.001, 0.2, source)
+    mass = _number(f"{key}.mass", t["mass"], 1e-4, 50.0, source)
+    solid = _choice(f"{key}.material", t["material"], catalog.SOLIDS, source)
+    height = 0.0
+    if shape == "disk":
+        if "height" not in t:
+            raise SpecError(f"{key}.height", None, "missing (required for a disk)", source)
+        height = _number(f"{key}.height", t["height"], 0.0005, 4 * radius, source)
+    elif "height" in t:
+        raise SpecError(f"{key}.height", t["height"], "only a disk has a height", source)
+    iid = t.get("id", f"custom-{shape}-r{radius * 100:g}cm-m{mass * 1000:g}g")
+    iid = _string(f"{key}.id", iid, ID_RE, "lower-case letters, digits, '-', '_', '.' (at most 64)", source)
+    imp = Impactor(id=iid, shape=shape, radius=radius, mass=mass, material=solid, height=height)
+    if not 50.0 <= imp.density <= 30000.0:
+        raise SpecError(f"{key}.mass", mass, f"gives density {imp.density:.4g} kg/m^3; allowed 50-30000 kg/m^3", source)
+    return imp
+
+
+def _entry(key, value, table, inline, source):
+    if isinstance(value, str):
+        if value not in table:
+            raise SpecError(key, value, "unknown id; allowed: " + ", ".join(sorted(table)) + ", or an inline table", source)
+        return table[value]
+    if isinstance(value, dict):
+        return inline(key, value, source)
+    raise SpecError(key, value, "must be a catalogue id (string) or an inline table", source)
+
+
+# ------------------------------------------------------------------ the spec
+
+def parse_spec(data: dict, source: str = "") -> Spec:
+    """Validate a spec already parsed from TOML (a dict)."""
+    src = _where(source)
+    _table("", data, src)
+    _keys("", data, TOP_KEYS, src, required=("name", "bed", "sweep"))
+    name = _string("name", data["name"], NAME_RE,
+                   "letters, digits, '_', '.', '-', starting with a letter or digit, at most 64", src)
+    fidelity = _choice("fidelity", data.get("fidelity", "draft"), FIDELITY, src)
+    description = data.get("description", "")
+    if not isinstance(description, str) or len(description) > 2000:
+        raise SpecError("description", description, "a string of at most 2000 characters", src)
+
+    bed = _table("bed", data["bed"], src)
+    _keys("bed", bed, BED_KEYS, src, required=("material", "container"))
+    material = _entry("bed.material", bed["material"], catalog.MATERIALS, _inline_material, src)
+    container = _entry("bed.container", bed["container"], catalog.CONTAINERS, _inline_container, src)
+    seed = _number("bed.seed", bed.get("seed", 1), 0, 2**31 - 1, src, lo_open=False, integer=True)
+
+    sweep = _table("sweep", data["sweep"], src)
+    _keys("sweep", sweep, SWEEP_KEYS, src, required=("impactor", "v_c"))
+    imp_vals = _axis("sweep.impactor", sweep["impactor"], src)
+    impactors = tuple(
+        _entry(f"sweep.impactor[{i}]", v, catalog.IMPACTORS, _inline_impactor, src) for i, v in enumerate(imp_vals)
+    )
+    _no_duplicates("sweep.impactor", impactors, src, ident=lambda m: m.id)
+    v_c = tuple(
+        _number(f"sweep.v_c[{i}]", v, *V_RANGE, src) for i, v in enumerate(_axis("sweep.v_c", sweep["v_c"], src))
+    )
+    _no_duplicates("sweep.v_c", v_c, src)
+    g_eff = tuple(
+        _number(f"sweep.g_eff[{i}]", v, *G_RANGE, src)
+        for i, v in enumerate(_axis("sweep.g_eff", sweep.get("g_eff", [9.81]), src))
+    )
+    _no_duplicates("sweep.g_eff", g_eff, src)
+
+    run = _table("run", data.get("run", {}), src)
+    _keys("run", run, RUN_KEYS, src)
+    options = RunOptions(
+        ranks_per_run=_number("run.ranks_per_run", run.get("ranks_per_run", 1), 1, 1024, src, lo_open=False, integer=True),
+        max_retries=_number("run.max_retries", run.get("max_retries", 2), 0, 10, src, lo_open=False, integer=True),
+        hang_timeout=_number("run.hang_timeout", run.get("hang_timeout", 600.0), 1.0, 86400.0, src),
+        redo_flagged=_bool("run.redo_flagged", run.get("redo_flagged", False), src),
+    )
+    return Spec(name=name, fidelity=fidelity, material=material, container=container, seed=seed,
+                impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, description=description, source=source)
+
+
+def _bool(key, value, source):
+    if not isinstance(value, bool):
+        raise SpecError(key, value, "must be true or false", source)
+    return value
+
+
+def load_spec(path) -> Spec:
+    """Read and validate a spec file; every problem is a SpecError naming the file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SpecError("spec", str(path), "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError("spec", str(path), f"cannot be read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError("spec", str(path), f"is not valid TOML: {exc}") from None
+    return parse_spec(data, source=str(path))
