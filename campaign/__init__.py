@@ -1,0 +1,15 @@
+"""impact-campaign: campaigns of LIGGGHTS DEM simulations of granular impact.
+
+Goldman & Umbanhowar, "Scaling and dynamics of sphere and disk impact into
+granular media", Phys. Rev. E 77, 021308 (2008), is the reference: its tables
+are the catalogue, its derived quantities what the postprocessor extracts.
+"""
+
+__version__ = "0.1.0"
+
+
+def results(spec, runs_root=None, write_h5=True):
+    """The derived quantities of a campaign as a pandas DataFrame (see campaign.api.results)."""
+    from .api import results as _results
+
+    return _results(spec, runs_root, write_h5)

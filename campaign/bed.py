@@ -66,7 +66,7 @@ def free_surface(x, y, z, r, radius: float, dz: float | None = None) -> dict:
     bulk_zone = (centres > 0.2 * top) & (centres < 0.7 * top)
     if not bulk_zone.any():
         raise ValueError("bed too shallow to measure a bulk solid fraction")
-    phi_bulk = float(np.median(phi[bulk_zone]))
+    phi_bulk = float(np.mean(phi[bulk_zone]))
     half = 0.5 * phi_bulk
     above = np.nonzero(phi >= half)[0]
     k = int(above.max())
@@ -92,6 +92,7 @@ def measure_bed(dump_path: Path, bed_radius: float, d_max: float, grain_density:
     return {
         "z_surface": s["z_surface"], "phi_bulk": s["phi_bulk"], "z_top": s["z_top"],
         "bulk_density": s["phi_bulk"] * grain_density, "n_grains": int(grains.sum()),
-        "mean_diameter": float(2 * r.mean()), "core_radius": core,
+        "mean_diameter": float(2 * r.mean()), "d_min": float(2 * r.min()), "d_max": float(2 * r.max()),
+        "core_radius": core,
         "max_speed": float(np.sqrt(d["vx"] ** 2 + d["vy"] ** 2 + d["vz"] ** 2)[grains].max()) if "vx" in d else None,
     }

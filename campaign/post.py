@@ -36,7 +36,7 @@ from .errors import ReadError
 
 SMOOTH_WINDOW = 1e-3  # s
 STOP_WINDOW_SPEED = 0.25  # m/s
-HISTORY_COLUMNS = ("t", "z_low", "v_z", "F_z", "ke_grains", "dt_over_rayleigh", "dt_over_hertz")
+HISTORY_COLUMNS = ("t", "z_low", "v_z", "F_z", "ke_grains", "dt_over_rayleigh", "dt_over_hertz", "overlap_max")
 
 
 def read_history(path: Path) -> dict[str, np.ndarray]:

@@ -65,10 +65,32 @@ def make_env(user_dir: Path | None = None) -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
-    env.filters["num"] = fmt_num
-    env.filters["int"] = fmt_int
-    env.filters["nums"] = fmt_nums
+    env.filters["num"] = _strict(fmt_num)
+    env.filters["int"] = _strict(fmt_int)
+    env.filters["nums"] = _strict(fmt_nums)
     return env
+
+
+def _strict(fn):
+    """A filter that lets StrictUndefined raise instead of formatting an Undefined."""
+
+    def wrapped(value, *args):
+        if isinstance(value, jinja2.Undefined):
+            value._fail_with_undefined_error()
+        return fn(value, *args)
+
+    wrapped.__name__ = fn.__name__
+    return wrapped
+
+
+def templates_digest() -> str:
+    """SHA-256 over the package's template files (provenance; identity uses the rendered text)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in sorted(TEMPLATE_DIR.rglob("*.j2")):
+        h.update(str(path.relative_to(TEMPLATE_DIR)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
 
 
 def template_source(name: str, env: jinja2.Environment | None = None) -> str:
@@ -87,6 +109,8 @@ def render_template(name: str, context: dict, env: jinja2.Environment | None = N
     except jinja2.TemplateNotFound:
         raise SetupError(f"template {name} not found in {TEMPLATE_DIR}") from None
     except jinja2.UndefinedError as exc:
+        raise SetupError(f"template {name}: {exc}") from None
+    except (TypeError, ValueError) as exc:
         raise SetupError(f"template {name}: {exc}") from None
 
 

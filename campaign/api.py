@@ -1,0 +1,41 @@
+"""The Python entry points: what the CLI does, for scripts and notebooks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from .spec import Spec, load_spec
+
+
+def _resolve(spec, runs_root):
+    from .runner import find_runs_root
+
+    if isinstance(spec, (str, Path)):
+        path = spec
+        spec = load_spec(spec)
+        root = find_runs_root(path, runs_root)
+    else:
+        root = Path(runs_root) if runs_root else find_runs_root(spec.source or ".", None)
+    return spec, root
+
+
+def results(spec: Spec | str | Path, runs_root: str | Path | None = None, write_h5: bool = True) -> pd.DataFrame:
+    """The derived quantities of a campaign's finished impacts, one row a run.
+
+    Rebuilds ``runs/<name>/results.h5`` from the run folders (unless write_h5 is False).
+    """
+    from .plan import make_plan
+    from .results import collect, write_hdf5
+    from .runner import campaign_dir
+
+    spec, root = _resolve(spec, runs_root)
+    plan = make_plan(spec, "any")  # parameters, not names, select the runs: the version does not matter
+    cdir = campaign_dir(spec, root)
+    if not cdir.is_dir():
+        return pd.DataFrame()
+    df = collect(cdir, planned=[i.params.to_dict() for i in plan.impacts])
+    if write_h5:
+        write_hdf5(cdir, df)
+    return df

@@ -1,0 +1,69 @@
+"""Checks after every impact run, recorded in its status and shown by ``campaign status``.
+
+Each check returns a dict {name, fatal, detail, value, limit}.  Fatal checks
+(blow-up) fail the run; the others flag it: its quantities are kept but marked.
+
+* domain-bottom: the lowest point came within ``BOTTOM_MARGIN`` impactor radii of the floor;
+* domain-wall: the penetration exceeded the gap between impactor and wall
+  (the paper's Fig. 5: a wall at ~3 R already changes d at high v_c);
+* timestep: LIGGGHTS' measured dt / Rayleigh or dt / Hertz time exceeded the warning fraction;
+* overlap: the deepest grain-impactor overlap exceeded ``OVERLAP_LIMIT`` of the smallest grain radius;
+* energy-rise: grain kinetic energy rose above what the impact could supply;
+* not-arrested: the impactor never came to rest within the time cap;
+* blow-up (fatal): non-finite or absurd impactor speed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+BOTTOM_MARGIN = 1.0  # impactor radii between the lowest point and the floor
+OVERLAP_LIMIT = 0.10  # of the smallest grain radius
+ENERGY_FACTOR = 1.5  # grain KE may not exceed this times the energy the impact supplies
+SPEED_FACTOR = 3.0  # |v_z| beyond SPEED_FACTOR * v_c + 1 m/s is a blow-up
+
+
+def _check(name, fatal, detail, value=None, limit=None):
+    return {"name": name, "fatal": fatal, "detail": detail, "value": value, "limit": limit}
+
+
+def run_checks(hist: dict, q: dict, params, bed: dict, screen: str = "") -> list[dict]:
+    out = []
+    v = hist["v_z"]
+    vmax = float(np.max(np.abs(v)))
+    if not math.isfinite(vmax) or vmax > SPEED_FACTOR * params.v_c + 1.0:
+        out.append(_check("blow-up", True, f"impactor speed {vmax:.3g} m/s for v_c = {params.v_c:g} m/s",
+                          vmax, SPEED_FACTOR * params.v_c + 1.0))
+    z_surface = bed["z_surface"]
+    max_depth = float(np.max(z_surface - hist["z_low"]))
+    clearance = z_surface - max_depth  # lowest point above the floor (z = 0)
+    limit = BOTTOM_MARGIN * params.radius
+    if clearance < limit:
+        out.append(_check("domain-bottom", False,
+                          f"lowest point {clearance * 100:.2f} cm above the floor (< {BOTTOM_MARGIN:g} R)", clearance, limit))
+    wall_gap = params.bed_radius - params.radius
+    if max_depth > wall_gap:
+        out.append(_check("domain-wall", False,
+                          f"depth {max_depth * 100:.2f} cm exceeds the impactor-wall gap {wall_gap * 100:.2f} cm"
+                          + (" (the container's real wall)" if params.wall_is_real else ""), max_depth, wall_gap))
+    for col, label in (("dt_over_rayleigh", "Rayleigh"), ("dt_over_hertz", "Hertz")):
+        frac = float(np.max(hist[col]))
+        if frac > params.dt_warn:
+            out.append(_check("timestep", False, f"dt reached {frac:.3f} of the {label} time (limit {params.dt_warn:.3f})",
+                              frac, params.dt_warn))
+    r_min = 0.5 * bed["d_min"]
+    ov = float(np.max(hist["overlap_max"]))
+    if ov > OVERLAP_LIMIT * r_min:
+        out.append(_check("overlap", False, f"grain-impactor overlap {ov / r_min:.1%} of the smallest grain radius "
+                          f"(limit {OVERLAP_LIMIT:.0%})", ov / r_min, OVERLAP_LIMIT))
+    supplied = 0.5 * params.mass * params.v_c**2 + params.mass * params.g_eff * (max(max_depth, 0) + params.gap)
+    ke = hist["ke_grains"]
+    rise = float(np.max(ke) - ke[0])
+    if rise > ENERGY_FACTOR * supplied:
+        out.append(_check("energy-rise", False, f"grain kinetic energy rose by {rise:.3g} J, the impact supplies "
+                          f"{supplied:.3g} J", rise, ENERGY_FACTOR * supplied))
+    if q.get("impacted") and not q.get("arrested"):
+        out.append(_check("not-arrested", False, "the impactor did not come to rest within the time cap"))
+    return out

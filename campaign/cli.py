@@ -1,0 +1,264 @@
+"""The ``campaign`` command line: thin wrappers over the package, one-line errors.
+
+    campaign catalog                       the paper's impactors, materials, containers
+    campaign plan    SPEC [--json]         the runs, their scenes and estimated cost
+    campaign run     SPEC [-j N]           run what is not finished yet
+    campaign status  SPEC [--json]         counts by state, what failed and why, flags
+    campaign results SPEC [--csv FILE]     the derived quantities, one row a run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import CampaignError
+
+
+def _spec_and_root(args):
+    from .runner import find_runs_root
+    from .spec import load_spec
+
+    spec = load_spec(args.spec)
+    return spec, find_runs_root(args.spec, args.runs)
+
+
+def _version_or_unknown(machine):
+    from .errors import SetupError
+
+    try:
+        return machine.version(), None
+    except SetupError as exc:
+        return "unknown", str(exc)
+
+
+def cmd_catalog(args) -> int:
+    from . import catalog
+
+    if args.json:
+        print(json.dumps({
+            "materials": {k: v.to_dict() for k, v in catalog.MATERIALS.items()},
+            "impactors": {k: v.to_dict() for k, v in catalog.IMPACTORS.items()},
+            "containers": {k: v.to_dict() for k, v in catalog.CONTAINERS.items()},
+            "solids": {k: v.to_dict() for k, v in catalog.SOLIDS.items()},
+            "sources": catalog.SOURCES,
+        }, indent=1))
+        return 0
+    print("Materials (Table I; DEM grains are spheres)")
+    print(f"  {'id':16s} {'size mm':>12s} {'bulk kg/m3':>10s} {'repose':>6s} {'rho_p':>7s} {'E_dem Pa':>9s} {'e':>4s} {'mu':>4s} {'mu_r':>5s}")
+    for m in catalog.MATERIALS.values():
+        print(f"  {m.id:16s} {m.d_min * 1e3:5.3g}-{m.d_max * 1e3:<6.3g} {m.bulk_density:10.0f} {m.repose_deg:5.0f}d "
+              f"{m.particle_density:7.0f} {m.youngs_modulus:9.2g} {m.restitution:4.2f} {m.friction:4.2f} {m.rolling_friction:5.2f}")
+    print("\nImpactors (Table II and the text)")
+    print(f"  {'id':26s} {'shape':6s} {'R cm':>6s} {'m g':>8s} {'rho_s g/cm3':>11s}  material")
+    for i in catalog.IMPACTORS.values():
+        print(f"  {i.id:26s} {i.shape:6s} {i.radius * 100:6.3g} {i.mass * 1000:8.4g} {i.density / 1000:11.3g}  {i.material}"
+              + (f"  ({i.note})" if i.note else ""))
+    print("\nContainers (Table III and the text)")
+    print(f"  {'id':18s} {'diam cm':>7s} {'height cm':>9s} {'fill cm':>7s}  wall")
+    for c in catalog.CONTAINERS.values():
+        print(f"  {c.id:18s} {c.diameter * 100:7.3g} {c.height * 100:9.3g} {c.fill_depth * 100:7.3g}  {c.material}"
+              + (f"  ({c.note})" if c.note else ""))
+    print("\nContact partners (impactor and wall materials)")
+    for s in catalog.SOLIDS.values():
+        print(f"  {s.id:10s} E_real {s.youngs_modulus_real:8.2g} Pa  nu {s.poisson:4.2f}  e {s.restitution_with_grains:4.2f}  "
+              f"mu {s.friction_with_grains:4.2f}")
+    print("\nSources and assumptions")
+    for k, v in catalog.SOURCES.items():
+        print(f"  {k}: {v}")
+    return 0
+
+
+def plan_rows(spec, root, machine):
+    from .plan import make_plan
+    from .runner import campaign_dir
+    from .store import effective_state, run_identity
+
+    version, note = _version_or_unknown(machine)
+    plan = make_plan(spec, version)
+    cdir = campaign_dir(spec, root)
+    rows = []
+    for b in plan.beds:
+        digest, _ = run_identity(b.params, version)
+        name = f"bed-{digest[:12]}"
+        p = b.params
+        steps = p.max_settle_steps
+        rows.append({"run": name, "kind": "bed", "state": effective_state(cdir / name), "grains": p.n_grains_estimate,
+                     "bed_radius": p.bed_radius, "bed_depth": p.bed_depth, "wall_is_real": p.wall_is_real,
+                     "grain_diameters": [d for d, _ in p.grain_bins], "timestep": p.timestep,
+                     "steps_min": p.min_settle_steps, "steps_cap": steps,
+                     "particle_steps": float(p.min_settle_steps * 1.4 * p.n_grains_estimate),
+                     "core_seconds": p.min_settle_steps * 1.4 * p.n_grains_estimate / machine.throughput_bed})
+    for imp in plan.impacts:
+        digest, _ = run_identity(imp.params, version)
+        name = f"impact-{digest[:12]}"
+        sc = imp.scene
+        rows.append({"run": name, "kind": "impact", "state": effective_state(cdir / name),
+                     "impactor": imp.case.impactor.id, "v_c": imp.case.v_c, "g_eff": imp.case.g_eff,
+                     "bed": imp.params.bed_dir, **{k: v for k, v in sc.to_dict().items()},
+                     "grains": sc.n_grains, "particle_steps": sc.impact_particle_steps,
+                     "core_seconds": sc.impact_particle_steps / machine.throughput_impact})
+    return rows, version, note
+
+
+def cmd_plan(args) -> int:
+    from .machine import Machine
+
+    spec, root = _spec_and_root(args)
+    machine = Machine.from_env()
+    rows, version, note = plan_rows(spec, root, machine)
+    if args.json:
+        print(json.dumps({"campaign": spec.name, "fidelity": spec.fidelity, "liggghts_version": version,
+                          "runs_root": str(root), "runs": rows}, indent=1))
+        return 0
+    if note:
+        print(f"note: {note}; run names below assume LIGGGHTS version 'unknown'")
+    print(f"campaign {spec.name}: fidelity {spec.fidelity}, {sum(r['kind'] == 'bed' for r in rows)} bed(s), "
+          f"{sum(r['kind'] == 'impact' for r in rows)} impact(s); runs in {root / spec.name}")
+    for r in rows:
+        if r["kind"] == "bed":
+            ds = "/".join(f"{d * 1e3:.2f}" for d in r["grain_diameters"])
+            print(f"  {r['run']}  {r['state']:11s} bed: {r['grains']:>7d} grains (d = {ds} mm), radius "
+                  f"{r['bed_radius'] * 100:.1f} cm{' (real wall)' if r['wall_is_real'] else ''}, depth {r['bed_depth'] * 100:.1f} cm, "
+                  f"dt {r['timestep']:.2e} s, ~{r['core_seconds']:.0f} core-s")
+    for r in rows:
+        if r["kind"] == "impact":
+            print(f"  {r['run']}  {r['state']:11s} {r['impactor']} v_c {r['v_c']:g} m/s g {r['g_eff']:g}: "
+                  f"{r['grains']} grains, dt {r['timestep']:.2e} s ({r['dt_fraction']:g} of min(T_R {r['rayleigh_time']:.2e}, "
+                  f"T_H {min(r['hertz_time_gg'], r['hertz_time_gi']):.2e})), cap {r['duration_cap'] * 1e3:.0f} ms = "
+                  f"{r['impact_steps']} steps, d_pred {r['predicted_depth'] * 100:.1f} cm, "
+                  f"{r['particle_steps']:.2e} particle-steps, ~{r['core_seconds']:.0f} core-s")
+    total = sum(r["core_seconds"] for r in rows)
+    print(f"  estimated total: {total:.0f} core-seconds ({total / 60:.1f} core-minutes) at "
+          f"{machine.throughput_impact:.2g} particle-steps per core-second")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from .machine import Machine
+    from .runner import run_campaign
+
+    spec, root = _spec_and_root(args)
+    machine = Machine.from_env()
+    summary = run_campaign(spec, root, machine, jobs=args.jobs, wait_lock=args.wait)
+    failed = [k for k, v in summary["attempted"].items() if v != "done"]
+    if summary["attempted"]:
+        n_done = sum(v == "done" for v in summary["attempted"].values())
+        print(f"campaign {spec.name}: {n_done} run(s) finished now, {summary['done_before']} before, "
+              f"{len(failed)} failed or blocked (see: campaign status {args.spec})")
+    return 1 if failed else 0
+
+
+def status_report(spec, root):
+    from .plan import make_plan
+    from .runner import campaign_dir
+    from .machine import Machine
+    from .store import effective_state, read_json, read_status, run_identity
+
+    version, _ = _version_or_unknown(Machine.from_env())
+    plan = make_plan(spec, version)
+    cdir = campaign_dir(spec, root)
+    runs = []
+    for kind, items in (("bed", [b.params for b in plan.beds]), ("impact", [i.params for i in plan.impacts])):
+        for p in items:
+            digest, _ = run_identity(p, version)
+            name = f"{kind}-{digest[:12]}"
+            st = read_status(cdir / name) or {}
+            res = read_json(cdir / name / "result.json") if kind == "impact" else None
+            runs.append({"run": name, "kind": kind, "state": effective_state(cdir / name),
+                         "reason": st.get("reason"), "detail": st.get("detail"), "lines": st.get("lines") or [],
+                         "attempts": len(st.get("attempts") or []),
+                         "checks": (res or {}).get("checks", []),
+                         "label": (f"{p.impactor} v_c {p.v_c:g} g {p.g_eff:g}" if kind == "impact" else "bed")})
+    counts = {}
+    for r in runs:
+        counts[r["state"]] = counts.get(r["state"], 0) + 1
+    return {"campaign": spec.name, "dir": str(cdir), "counts": counts, "runs": runs}
+
+
+def cmd_status(args) -> int:
+    spec, root = _spec_and_root(args)
+    rep = status_report(spec, root)
+    if args.json:
+        print(json.dumps(rep, indent=1))
+        return 0
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(rep["counts"].items()))
+    print(f"campaign {rep['campaign']} ({rep['dir']}): {counts}")
+    for r in rep["runs"]:
+        if r["state"] in ("failed", "interrupted"):
+            why = r["reason"] or r["state"]
+            print(f"  {r['state']:11s} {r['run']} {r['label']}: {why}"
+                  + (f" -- {r['detail']}" if r["detail"] else "")
+                  + (f" [{r['lines'][0][:140]}]" if r["lines"] else ""))
+        for c in r["checks"]:
+            print(f"  flagged     {r['run']} {r['label']}: {c['name']}: {c['detail']}")
+    return 0
+
+
+def cmd_results(args) -> int:
+    from .api import results
+
+    spec, root = _spec_and_root(args)
+    df = results(spec, root, write_h5=True)
+    if args.csv:
+        out = Path(args.csv)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        df.to_csv(out, index=False)
+        print(f"wrote {len(df)} rows to {out}")
+    if df.empty:
+        print(f"campaign {spec.name}: no finished impacts yet")
+        return 0
+    cols = ["impactor", "v_c", "g_eff", "d", "t_c", "a_peak", "a_stop", "v_c_measured", "flags"]
+    import pandas as pd
+
+    with pd.option_context("display.width", 200, "display.max_columns", 20, "display.max_colwidth", 40):
+        print(df[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="campaign", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("catalog", help="the paper's impactors, materials and containers")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_catalog)
+
+    def spec_cmd(name, func, help_):
+        p = sub.add_parser(name, help=help_)
+        p.add_argument("spec", help="campaign spec (TOML)")
+        p.add_argument("--runs", default=None, help="runs folder (default: runs/ at the project root of the spec)")
+        p.set_defaults(func=func)
+        return p
+
+    p = spec_cmd("plan", cmd_plan, "the runs, their scenes and cost")
+    p.add_argument("--json", action="store_true")
+    p = spec_cmd("run", cmd_run, "run what is not finished yet")
+    p.add_argument("-j", "--jobs", type=int, default=1, help="LIGGGHTS processes at once")
+    p.add_argument("--wait", action="store_true", help="wait for another active run of this campaign instead of refusing")
+    p = spec_cmd("status", cmd_status, "counts by state, failures and flags")
+    p.add_argument("--json", action="store_true")
+    p = spec_cmd("results", cmd_results, "the derived quantities, one row a run")
+    p.add_argument("--csv", default=None, help="also write them to this CSV file")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if getattr(args, "jobs", 1) is not None and getattr(args, "jobs", 1) < 1:
+        ap.error("-j/--jobs must be at least 1")
+    try:
+        return args.func(args)
+    except CampaignError as exc:
+        print(f"campaign: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("campaign: interrupted; finished runs are kept, rerun to complete the rest", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

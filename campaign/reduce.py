@@ -1,0 +1,63 @@
+"""Reducing a finished run's raw output to what the campaign keeps (called by the runner).
+
+Beds: the free surface, solid fraction and bulk density (bed.json) and the
+``surface.in`` the impact decks include.  Impacts: the derived quantities
+(result.json) and the post-run checks.  Both are written atomically before the
+run is marked done.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from . import checks
+from .bed import measure_bed
+from .errors import ReadError
+from .post import derive, read_history
+from .store import atomic_write, read_json, write_json
+
+
+def reduce_bed(run_dir: Path, params) -> dict:
+    d_max = max(d for d, _ in params.grain_bins)
+    m = measure_bed(run_dir / "bed.dump", params.bed_radius, d_max, params.grain_density)
+    write_json(run_dir / "bed.json", m)
+    atomic_write(run_dir / "surface.in", f"variable z_surface equal {m['z_surface']:.9g}\n")
+    return {"bed": m}
+
+
+def bed_of(run_dir: Path, params) -> dict:
+    bed = read_json(run_dir.parent / params.bed_dir / "bed.json")
+    if bed is None:
+        raise ReadError(run_dir.parent / params.bed_dir / "bed.json", "missing: the bed was not reduced")
+    return bed
+
+
+def reduce_impact(run_dir: Path, params) -> dict:
+    bed = bed_of(run_dir, params)
+    hist = read_history(run_dir / "history.txt")
+    q = derive(hist, params.mass, params.g_eff, bed["z_surface"], params.radius)
+    found = checks.run_checks(hist, q, params, bed, (run_dir / "stdout.txt").read_text(errors="replace"))
+    fatal = [c for c in found if c["fatal"]]
+    if fatal:
+        raise ValueError("blow-up: " + "; ".join(c["detail"] for c in fatal))
+    result = {"quantities": q, "checks": found, "z_surface": bed["z_surface"], "bed_bulk_density": bed["bulk_density"],
+              "n_grains": bed["n_grains"]}
+    write_json(run_dir / "result.json", _finite_or_none(result))
+    return {"quantities": _finite_or_none(q), "flags": [c["name"] for c in found]}
+
+
+def _finite_or_none(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def reduce_run(task, params) -> dict:
+    if params.kind == "bed":
+        return reduce_bed(task.run_dir, params)
+    return reduce_impact(task.run_dir, params)

@@ -1,0 +1,141 @@
+"""Gathering a campaign's finished runs: one HDF5 file and a pandas DataFrame.
+
+The HDF5 file ``runs/<name>/results.h5`` is rebuilt from the run folders every
+time (written to a temporary file, then renamed), so it can never disagree with
+them and a kill while writing it loses nothing.  Only runs whose status is
+``done`` appear; failed runs never do.
+
+Layout: ``/runs/<run>/`` per impact with datasets t, depth, v, a, t_a, F and
+attributes: the derived quantities, ``params`` (JSON), ``case`` (JSON) and the
+provenance (LIGGGHTS version, template digest, git commit, host, wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import ReadError
+from .post import kinematics, read_history
+from .store import read_json, read_status
+
+QUANTITY_COLUMNS = ("d", "t_c", "a_peak", "a_stop", "v_c_measured", "t_peak", "d_over_R", "max_depth", "final_depth")
+
+
+def impact_dirs(cdir: Path) -> list[Path]:
+    return sorted(p for p in Path(cdir).glob("impact-*") if p.is_dir())
+
+
+def row_of(run_dir: Path) -> dict | None:
+    """One result row for a done impact run, else None."""
+    st = read_status(run_dir) or {}
+    if st.get("state") != "done":
+        return None
+    meta = read_json(run_dir / "params.json")
+    res = read_json(run_dir / "result.json")
+    if meta is None or res is None:
+        raise ReadError(run_dir, "a done run without params.json or result.json")
+    case, p = meta.get("case", {}), meta["params"]
+    imp = case.get("impactor", {})
+    mat = case.get("material", {})
+    row = {
+        "run": run_dir.name, "impactor": p["impactor"], "shape": p["shape"], "R": p["radius"], "m": p["mass"],
+        "rho_s": imp.get("density"), "material": mat.get("id"), "rho_g": mat.get("bulk_density"),
+        "container": case.get("container", {}).get("id"), "v_c": p["v_c"], "g_eff": p["g_eff"],
+        "fidelity": meta.get("scene", {}).get("fidelity"), "n_grains": res.get("n_grains"),
+        "bed_radius": p["bed_radius"], "wall_is_real": p["wall_is_real"],
+        "timestep": st.get("effective_timestep", p["timestep"]), "wall_time": st.get("wall_time"),
+        "ranks": st.get("ranks"), "flags": ",".join(c["name"] for c in res.get("checks", [])),
+    }
+    q = res["quantities"]
+    for k in QUANTITY_COLUMNS:
+        val = q.get(k)
+        row[k] = float(val) if val is not None else math.nan
+    row["arrested"] = bool(q.get("arrested"))
+    return row
+
+
+def _key(params: dict) -> str:
+    """A run's parameters without its bed's folder name (which depends on the LIGGGHTS version)."""
+    return json.dumps({k: v for k, v in params.items() if k != "bed_dir"}, sort_keys=True)
+
+
+def collect(cdir: Path, planned: list[dict] | None = None) -> pd.DataFrame:
+    """Rows of the done impact runs in ``cdir``; with ``planned`` (params dicts), only those,
+    the most recently finished where several LIGGGHTS versions ran the same case."""
+    wanted = None if planned is None else {_key(p) for p in planned}
+    chosen: dict[str, tuple[float, dict]] = {}
+    for d in impact_dirs(cdir):
+        row = row_of(d)
+        if row is None:
+            continue
+        key = _key(read_json(d / "params.json")["params"])
+        if wanted is not None and key not in wanted:
+            continue
+        finished = (read_status(d) or {}).get("finished") or 0.0
+        if key not in chosen or finished > chosen[key][0]:
+            chosen[key] = (finished, row)
+    df = pd.DataFrame([r for _, r in chosen.values()])
+    if not df.empty:
+        df = df.sort_values(["impactor", "g_eff", "v_c"]).reset_index(drop=True)
+    return df
+
+
+def write_hdf5(cdir: Path, df: pd.DataFrame, path: Path | None = None) -> Path:
+    """Rebuild the campaign's HDF5 file from its done run folders (atomically)."""
+    import h5py
+
+    cdir = Path(cdir)
+    path = Path(path or cdir / "results.h5")
+    fd, tmp = tempfile.mkstemp(prefix=".results.", suffix=".h5.tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs["campaign"] = cdir.name
+            h5.attrs["n_runs"] = len(df)
+            runs = h5.create_group("runs")
+            for _, row in df.iterrows():
+                rd = cdir / row["run"]
+                meta = read_json(rd / "params.json")
+                st = read_status(rd)
+                res = read_json(rd / "result.json")
+                bed = read_json(rd.parent / meta["params"]["bed_dir"] / "bed.json")
+                hist = read_history(rd / "history.txt")
+                k = kinematics(hist, meta["params"]["mass"], meta["params"]["g_eff"], bed["z_surface"])
+                g = runs.create_group(row["run"])
+                for name in ("t", "depth", "v", "a", "t_a", "F"):
+                    g.create_dataset(name, data=np.asarray(k[name]), compression="gzip")
+                for name, val in res["quantities"].items():
+                    g.attrs[name] = np.nan if val is None else val
+                g.attrs["params"] = json.dumps(meta["params"], sort_keys=True)
+                g.attrs["case"] = json.dumps(meta.get("case", {}), sort_keys=True)
+                g.attrs["checks"] = json.dumps(res.get("checks", []))
+                g.attrs["liggghts_version"] = meta.get("liggghts_version", "")
+                g.attrs["template_digest"] = meta.get("template_digest", "")
+                g.attrs["run_hash"] = meta.get("hash", "")
+                g.attrs["git_commit"] = st.get("git_commit") or ""
+                g.attrs["host"] = st.get("host", "")
+                g.attrs["wall_time"] = float(st.get("wall_time") or np.nan)
+                g.attrs["ranks"] = int(st.get("ranks") or 1)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_histories(h5path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """{run: {series: array}} from a campaign's HDF5 file."""
+    import h5py
+
+    out = {}
+    with h5py.File(h5path, "r") as h5:
+        for name, g in h5["runs"].items():
+            out[name] = {k: g[k][()] for k in g}
+    return out

@@ -1,0 +1,351 @@
+"""Running a campaign: prepare run folders, execute LIGGGHTS, check, reduce, record.
+
+What runs (decks), how (the machine profile) and where (an executor) are
+separate.  ``LocalExecutor`` runs up to ``jobs`` LIGGGHTS processes on this
+machine, beds first, each impact as soon as its bed is done.  The Slurm
+executor (campaign.slurm) hands the same run folders to sbatch.
+
+Every run is executed by ``execute_run``: it owns the run folder while it runs,
+writes ``status.json`` before and after, and leaves a finished run ``done`` only
+after its outputs are reduced and written.  Finished runs are never redone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import math
+import os
+import signal
+import socket
+import subprocess
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from . import failures
+from .errors import CampaignError, ReadError, SetupError
+from .machine import Machine
+from .plan import BedParams, ImpactParams, Plan, make_plan
+from .spec import Spec
+from .store import (atomic_write, campaign_lock, effective_state, pid_alive, prepare_run_dir, read_json,
+                    read_status, run_identity, write_json, write_status)
+
+BED_OUTPUTS = ("bed.restart", "bed.dump")
+IMPACT_OUTPUTS = ("history.txt",)
+
+
+# ---------------------------------------------------------------- locations
+
+def find_runs_root(spec_path: str | Path, override: str | Path | None = None) -> Path:
+    """Where runs go: --runs, else $CAMPAIGN_RUNS, else runs/ beside the nearest project root of the spec."""
+    if override:
+        return Path(override).resolve()
+    if os.environ.get("CAMPAIGN_RUNS"):
+        return Path(os.environ["CAMPAIGN_RUNS"]).resolve()
+    spec_dir = Path(spec_path).resolve().parent
+    for folder in (spec_dir, *spec_dir.parents):
+        if (folder / "runs").is_dir() or (folder / "pyproject.toml").is_file():
+            return folder / "runs"
+    return spec_dir / "runs"
+
+
+def campaign_dir(spec: Spec, runs_root: Path) -> Path:
+    return Path(runs_root) / spec.name
+
+
+# ---------------------------------------------------------------- tasks
+
+@dataclass(frozen=True)
+class Task:
+    name: str  # run folder name
+    run_dir: Path
+    params: BedParams | ImpactParams
+    deck: str
+    outputs: tuple[str, ...]
+    depends_on: str | None = None  # bed folder name
+
+
+def tasks_for(plan: Plan, cdir: Path, version: str) -> tuple[list[Task], list[Task]]:
+    """Prepare every run folder of a plan (params.json + decks); return (beds, impacts)."""
+    from .render import templates_digest
+
+    meta = {"liggghts_version": version, "campaign": plan.spec.name, "spec": plan.spec.source,
+            "template_digest": templates_digest()}
+    beds, impacts = [], []
+    for b in plan.beds:
+        digest, files = run_identity(b.params, version)
+        name = f"bed-{digest[:12]}"
+        rd = prepare_run_dir(cdir, name, b.params, files, {**meta, "hash": digest})
+        beds.append(Task(name, rd, b.params, "in.bed", BED_OUTPUTS))
+    for imp in plan.impacts:
+        digest, files = run_identity(imp.params, version)
+        name = f"impact-{digest[:12]}"
+        extra = {"case": {"impactor": imp.case.impactor.to_dict(), "material": imp.case.material.to_dict(),
+                          "container": imp.case.container.to_dict(), "v_c": imp.case.v_c, "g_eff": imp.case.g_eff},
+                 "scene": imp.scene.to_dict(), "hash": digest}
+        rd = prepare_run_dir(cdir, name, imp.params, files, {**meta, **extra})
+        impacts.append(Task(name, rd, imp.params, "in.impact", IMPACT_OUTPUTS, depends_on=imp.params.bed_dir))
+    return beds, impacts
+
+
+# ---------------------------------------------------------------- recovery actions
+
+def halve_timestep(params):
+    """Same simulated times with half the step: every step count doubles."""
+    fields = {"timestep": params.timestep / 2}
+    for f in dataclasses.fields(params):
+        if f.name.endswith("_steps") or f.name in ("check_every", "output_every"):
+            fields[f.name] = getattr(params, f.name) * 2
+    return replace(params, **fields)
+
+
+def double_settle_time(params):
+    return replace(params, max_settle_steps=params.max_settle_steps * 2)
+
+
+ACTIONS = {"halve-timestep": halve_timestep, "double-settle-time": double_settle_time, "retry": lambda p: p}
+
+
+# ---------------------------------------------------------------- one run
+
+def _set_pdeathsig():
+    """Child dies with its runner thread's process (kill -9 of the campaign leaves no orphan)."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+    os.setsid()
+
+
+def _kill_group(pid: int) -> None:
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def reap_stale(run_dir: Path) -> None:
+    """An interrupted run whose LIGGGHTS survived its runner: kill that process group."""
+    st = read_status(run_dir) or {}
+    child = st.get("child_pid")
+    if child and st.get("host") == socket.gethostname() and pid_alive(child, None):
+        _kill_group(child)
+
+
+def _progress_size(run_dir: Path) -> int:
+    total = 0
+    for name in ("stdout.txt", "log.liggghts", "history.txt"):
+        try:
+            total += (run_dir / name).stat().st_size
+        except FileNotFoundError:
+            pass
+    return total
+
+
+def launch(cmd: list[str], run_dir: Path, hang_timeout: float, stop: threading.Event, on_start=None):
+    """Run ``cmd`` in ``run_dir``; returns (exit status, runner-found class or None, wall time)."""
+    t0 = time.time()
+    with open(run_dir / "stdout.txt", "wb") as out:
+        try:
+            proc = subprocess.Popen(cmd, cwd=run_dir, stdout=out, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, preexec_fn=_set_pdeathsig)
+        except FileNotFoundError:
+            return None, "missing-binary", 0.0
+        if on_start:
+            on_start(proc.pid)
+        last_size, last_change = -1, time.time()
+        while True:
+            try:
+                rc = proc.wait(timeout=1.0)
+                return rc, None, time.time() - t0
+            except subprocess.TimeoutExpired:
+                pass
+            if stop.is_set():
+                _kill_group(proc.pid)
+                proc.wait()
+                return proc.returncode, "interrupted", time.time() - t0
+            size = _progress_size(run_dir)
+            if size != last_size:
+                last_size, last_change = size, time.time()
+            elif time.time() - last_change > hang_timeout:
+                _kill_group(proc.pid)
+                proc.wait()
+                return proc.returncode, "hang", time.time() - t0
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except FileNotFoundError:
+        return ""
+
+
+def execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, hang_timeout: float,
+                stop: threading.Event, log=print, provenance: dict | None = None) -> dict:
+    """Run one task to done or failed, retrying recoverable failures; returns its final status."""
+    from .reduce import reduce_run
+
+    rd = task.run_dir
+    reap_stale(rd)
+    params = task.params
+    attempts = []
+    for attempt in range(1, max_retries + 2):
+        from .store import render_files
+
+        for fname, text in render_files(params).items():
+            atomic_write(rd / fname, text)
+        for stale in task.outputs + ("result.json", "bed.json", "surface.in"):
+            (rd / stale).unlink(missing_ok=True)
+        try:
+            cmd = machine.command(task.deck, ranks)
+        except SetupError as exc:
+            return write_status(rd, "failed", reason="missing-binary", detail=str(exc), attempts=attempts)
+        write_status(rd, "running", runner_pid=os.getpid(), child_pid=None, started=time.time(),
+                     command=cmd, attempt=attempt, ranks=ranks, **(provenance or {}))
+        log(f"  start {task.name} ({ranks} rank{'s' if ranks > 1 else ''}{f', attempt {attempt}' if attempt > 1 else ''})")
+        rc, runner_cls, wall = launch(cmd, rd, hang_timeout, stop,
+                                      on_start=lambda pid: write_status(rd, "running", child_pid=pid))
+        screen, logtext = _read(rd / "stdout.txt"), _read(rd / "log.liggghts")
+        present = all((rd / o).exists() for o in task.outputs)
+        if runner_cls:
+            verdict = failures.Verdict(False, runner_cls, failures.RUNNER_CLASSES.get(runner_cls, runner_cls),
+                                       tuple(screen.strip().splitlines()[-3:]), tuple(failures.scan_warnings(screen)))
+        else:
+            verdict = failures.classify(rc, screen, logtext, present)
+        record = {"attempt": attempt, "exit_status": rc, "wall_time": wall, "timestep": params.timestep,
+                  "class": verdict.cls, "lines": list(verdict.lines), "warnings": list(verdict.warnings)}
+        if verdict.ok:
+            try:
+                summary = reduce_run(task, params)
+            except (ReadError, ValueError) as exc:
+                verdict = failures.Verdict(False, summary_cls(exc), str(exc), (str(exc),), verdict.warnings)
+                record.update({"class": verdict.cls, "lines": list(verdict.lines)})
+            else:
+                attempts.append(record)
+                return write_status(rd, "done", reason=None, exit_status=rc, wall_time=wall, finished=time.time(),
+                                    attempts=attempts, warnings=list(verdict.warnings), child_pid=None,
+                                    effective_timestep=params.timestep, **summary)
+        attempts.append(record)
+        if verdict.cls == "interrupted":
+            return write_status(rd, "failed", reason="interrupted", detail="stopped by the user or a signal",
+                                lines=list(verdict.lines), attempts=attempts, exit_status=rc, child_pid=None)
+        action = failures.RECOVERY.get(verdict.cls)
+        if action is None or attempt > max_retries:
+            return write_status(rd, "failed", reason=verdict.cls, detail=verdict.description,
+                                lines=list(verdict.lines), attempts=attempts, exit_status=rc, child_pid=None)
+        new_params = ACTIONS[action](params)
+        record["action"] = action
+        log(f"  {task.name}: {verdict.cls} ({'; '.join(verdict.lines)[:120]}); retry {attempt + 1} with {action}")
+        params = new_params
+    raise AssertionError("unreachable")
+
+
+def summary_cls(exc: Exception) -> str:
+    text = str(exc)
+    return "blow-up" if "blow-up" in text else "postprocess"
+
+
+# ---------------------------------------------------------------- executors
+
+class LocalExecutor:
+    """Up to ``jobs`` LIGGGHTS processes at once on this machine; beds before their impacts."""
+
+    def __init__(self, machine: Machine, jobs: int = 1, ranks_per_run: int = 1, max_retries: int = 2,
+                 hang_timeout: float = 600.0, log=print, provenance: dict | None = None):
+        self.machine, self.jobs, self.ranks = machine, max(1, jobs), ranks_per_run
+        self.max_retries, self.hang_timeout, self.log = max_retries, hang_timeout, log
+        self.provenance = provenance or {}
+
+    def execute(self, beds: list[Task], impacts: list[Task]) -> dict[str, str]:
+        """Run what is not done; return {run name: final state} of what was attempted."""
+        stop = threading.Event()
+        outcome: dict[str, str] = {}
+        bed_state = {t.name: effective_state(t.run_dir) for t in beds}
+        waiting = [t for t in impacts if effective_state(t.run_dir) != "done"]
+        todo_beds = [t for t in beds if bed_state[t.name] != "done"]
+        running: dict[Future, Task] = {}
+        pool = ThreadPoolExecutor(max_workers=self.jobs)
+
+        def submit(task: Task, ranks: int):
+            fut = pool.submit(execute_run, task, self.machine, ranks, self.max_retries,
+                              self.hang_timeout, stop, self.log, self.provenance)
+            running[fut] = task
+
+        try:
+            # beds first; while only beds can run, they share the free slots as MPI ranks
+            cores = os.cpu_count() or 1
+            bed_ranks = max(self.ranks, min(cores, self.jobs // max(1, len(todo_beds)))) if todo_beds else self.ranks
+            for t in todo_beds:
+                submit(t, bed_ranks)
+            if todo_beds and bed_ranks > self.ranks:
+                self.log(f"  beds run with {bed_ranks} MPI ranks each while no impact can start")
+            while True:
+                ready = [t for t in waiting if bed_state.get(t.depends_on) == "done"]
+                for t in ready:
+                    waiting.remove(t)
+                    submit(t, self.ranks)
+                blocked = [t for t in waiting if bed_state.get(t.depends_on) == "failed"]
+                for t in blocked:
+                    waiting.remove(t)
+                    outcome[t.name] = "blocked"
+                    self.log(f"  skip  {t.name}: its bed {t.depends_on} failed")
+                if not running:
+                    break
+                done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    task = running.pop(fut)
+                    status = fut.result()
+                    state = status.get("state")
+                    outcome[task.name] = state
+                    if task.params.kind == "bed":
+                        bed_state[task.name] = state
+                    extra = "" if state == "done" else f": {status.get('reason')} {'; '.join(status.get('lines') or [])[:160]}"
+                    self.log(f"  {state:5s} {task.name} ({status.get('wall_time', 0) or 0:.1f} s){extra}")
+        except BaseException:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+        return outcome
+
+
+def git_commit() -> str | None:
+    """The commit of the tool's own checkout (provenance), or None outside git."""
+    from .render import REPO_ROOT
+
+    try:
+        out = subprocess.run(["git", "-C", str(REPO_ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    commit = out.stdout.strip()
+    if out.returncode != 0 or not commit:
+        return None
+    dirty = subprocess.run(["git", "-C", str(REPO_ROOT), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=10).stdout.strip()
+    return commit + ("+dirty" if dirty else "")
+
+
+def run_campaign(spec: Spec, runs_root: Path, machine: Machine, jobs: int = 1, wait_lock: bool = False,
+                 log=print) -> dict:
+    """Run every run of the spec that is not done yet; report counts."""
+    version = machine.version()
+    plan = make_plan(spec, version)
+    cdir = campaign_dir(spec, runs_root)
+    with campaign_lock(cdir, wait=wait_lock):
+        beds, impacts = tasks_for(plan, cdir, version)
+        all_tasks = beds + impacts
+        already = [t for t in all_tasks if effective_state(t.run_dir) == "done"]
+        todo = len(all_tasks) - len(already)
+        if todo == 0:
+            log(f"campaign {spec.name}: all {len(all_tasks)} runs are done already; nothing to do")
+            return {"done_before": len(already), "attempted": {}, "total": len(all_tasks)}
+        log(f"campaign {spec.name}: {len(already)} of {len(all_tasks)} runs done already; running {todo} "
+            f"with up to {jobs} at a time")
+        ex = LocalExecutor(machine, jobs, spec.run.ranks_per_run, spec.run.max_retries, spec.run.hang_timeout, log,
+                           provenance={"git_commit": git_commit(), "liggghts_version": version})
+        outcome = ex.execute(beds, impacts)
+    return {"done_before": len(already), "attempted": outcome, "total": len(all_tasks)}

@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Regenerate the golden decks and scripts from tests/golden/spec.toml.
+
+    .venv/bin/python tests/golden/regenerate.py
+
+Review the diff (git diff tests/golden) before committing: a change here is a
+change of every deck the tool writes.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent.parent))
+
+from campaign.plan import make_plan  # noqa: E402
+from campaign.spec import load_spec  # noqa: E402
+from campaign.store import render_files  # noqa: E402
+
+VERSION = "LIGGGHTS-PUBLIC 3.8.0, golden"
+
+
+def golden_files() -> dict[str, str]:
+    """{relative path: text} of everything the golden tests compare."""
+    plan = make_plan(load_spec(HERE / "spec.toml"), VERSION)
+    out = {}
+    for k, bed in enumerate(plan.beds):
+        for name, text in render_files(bed.params).items():
+            out[f"decks/bed{k}/{name}"] = text
+    for k, imp in enumerate(plan.impacts):
+        for name, text in render_files(imp.params).items():
+            if name.endswith(".stl"):
+                continue  # meshes are tested numerically (test_geometry.py)
+            out[f"decks/impact{k}-{imp.case.impactor.id}-g{imp.case.g_eff:g}/{name}"] = text
+    try:
+        from campaign.batch import golden_scripts
+    except ImportError:
+        pass
+    else:
+        out.update(golden_scripts(plan, VERSION))
+    return out
+
+
+def main() -> int:
+    files = golden_files()
+    for rel, text in files.items():
+        path = HERE / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    print(f"wrote {len(files)} golden files under {HERE}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

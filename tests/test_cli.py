@@ -1,0 +1,118 @@
+"""The CLI in a subprocess, as a user runs it; the integration tests run the real LIGGGHTS."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO, campaign_cli, needs_liggghts
+
+
+def test_catalog_lists_the_tables():
+    p = campaign_cli("catalog", check=True)
+    for word in ("glass-beads", "bronze-sphere-1.9", "nylon-sphere-1.9-rho9.38", "bronze-disk-1.0", "narrow-14.6",
+                 "glass-jar", "R = 0.95 cm"):
+        assert word in p.stdout
+    data = json.loads(campaign_cli("catalog", "--json", check=True).stdout)
+    assert data["impactors"]["steel-sphere-5.0"]["mass"] == 4.079
+
+
+def test_bad_spec_is_one_line_and_nonzero(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('name = "x"\n[bed]\nmaterial = "sand"\ncontainer = "pvc-bucket"\n[sweep]\nimpactor = ["bronze-sphere-1.9"]\nv_c = [1.0]\n')
+    p = campaign_cli("plan", spec, "--runs", tmp_path / "runs")
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+    assert "bed.material = 'sand'" in p.stderr and "allowed:" in p.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_plan_json(tiny_spec):
+    p = campaign_cli("plan", tiny_spec, "--json", check=True)
+    data = json.loads(p.stdout)
+    kinds = [r["kind"] for r in data["runs"]]
+    assert kinds.count("bed") == 1 and kinds.count("impact") == 3
+    imp = [r for r in data["runs"] if r["kind"] == "impact"][0]
+    for key in ("grains", "bed_radius", "bed_depth", "timestep", "rayleigh_time", "hertz_time_gi", "skin",
+                "duration_cap", "output_every", "particle_steps", "core_seconds", "coarse_graining"):
+        assert key in imp
+    assert data["runs_root"] == str(tiny_spec.parent / "runs")
+
+
+@needs_liggghts
+def test_tiny_campaign_end_to_end_through_the_cli(tiny_spec):
+    runs = tiny_spec.parent / "runs"
+    t0 = time.time()
+    p = campaign_cli("run", tiny_spec, "-j", "2", check=True)
+    assert "running 4" in p.stdout
+    # a second run does no work and says so
+    p2 = campaign_cli("run", tiny_spec, check=True)
+    assert "nothing to do" in p2.stdout
+    st = campaign_cli("status", tiny_spec, "--json", check=True)
+    assert json.loads(st.stdout)["counts"] == {"done": 4}
+    csv = tiny_spec.parent / "out.csv"
+    campaign_cli("results", tiny_spec, "--csv", csv, check=True)
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert len(df) == 3
+    for col in ("d", "t_c", "a_peak", "a_stop"):
+        assert df[col].map(math.isfinite).all(), df[["v_c", col]]
+    assert (df["d"] > 0).all() and (df["a_peak"] > 0).all()
+    assert (runs / "tiny" / "results.h5").is_file()
+    import campaign
+
+    df2 = campaign.results(tiny_spec)
+    assert sorted(df2["v_c"]) == [1.0, 2.0, 3.0]
+    assert time.time() - t0 < 60
+
+
+def _wait_for(predicate, timeout):
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _states(cdir: Path):
+    out = {}
+    for d in cdir.glob("*-*"):
+        try:
+            out[d.name] = json.loads((d / "status.json").read_text())["state"]
+        except (FileNotFoundError, ValueError):
+            out[d.name] = "pending"
+    return out
+
+
+@needs_liggghts
+def test_killed_campaign_resumes_with_only_the_missing_runs(tiny_spec):
+    cdir = tiny_spec.parent / "runs" / "tiny"
+    exe = Path(sys.executable).parent / "campaign"
+    proc = subprocess.Popen([str(exe), "run", str(tiny_spec), "-j", "1"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    # kill -9 once the bed and one impact are done and the next impact is running
+    ok = _wait_for(lambda: list(_states(cdir).values()).count("done") >= 2
+                   and "running" in _states(cdir).values(), 120)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert ok, proc.stdout.read()
+    before = {k: v for k, v in _states(cdir).items() if v == "done"}
+    mtimes = {k: (cdir / k / "status.json").stat().st_mtime for k in before}
+    # the LIGGGHTS child died with its runner (no orphan writing into the folder)
+    time.sleep(0.5)
+    ps = subprocess.run(["pgrep", "-f", f"liggghts -in in.impact"], capture_output=True, text=True)
+    assert not any(str(cdir) in Path(f"/proc/{pid}/cwd").resolve().as_posix()
+                   for pid in ps.stdout.split() if Path(f"/proc/{pid}").exists())
+    p = campaign_cli("run", tiny_spec, "-j", "2", check=True)
+    assert f"{len(before)} of 4 runs done already; running {4 - len(before)}" in p.stdout
+    assert all(v == "done" for v in _states(cdir).values())
+    for k, m in mtimes.items():
+        assert (cdir / k / "status.json").stat().st_mtime == m, f"{k} was redone"

@@ -1,0 +1,127 @@
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from campaign.errors import ReadError
+from campaign.post import HISTORY_COLUMNS, derive, kinematics, read_history, smooth
+
+M, G, R, ZS = 0.2, 9.81, 0.019, 0.15
+
+
+def synthetic(v_c=2.0, a0=100.0, gap=0.004, dt=1e-4, t_end=0.1, a_of_t=None):
+    """Free fall through the gap, then a(t) (default constant a0) until v = 0, then rest."""
+    t = np.arange(1, int(t_end / dt) + 1) * dt
+    z = np.empty_like(t)
+    v = np.empty_like(t)
+    F = np.empty_like(t)
+    v0 = math.sqrt(v_c**2 - 2 * G * gap)
+    zz, vv, tt = ZS + gap, -v0, 0.0
+    step = dt / 200
+    hit = None
+    for k, target in enumerate(t):
+        imp = 0.0
+        n = 0
+        while tt < target - 1e-15:
+            if zz > ZS:
+                acc = -G
+            elif vv < 0:
+                hit = tt if hit is None else hit
+                acc = a0 if a_of_t is None else a_of_t(tt - hit)
+            else:
+                acc, vv = 0.0, 0.0
+            imp += acc
+            n += 1
+            vv_new = vv + acc * step
+            if zz <= ZS and vv < 0 <= vv_new:
+                vv_new = 0.0
+            zz += 0.5 * (vv + vv_new) * step
+            vv = vv_new
+            tt += step
+        z[k], v[k] = zz, vv
+        F[k] = M * (imp / max(n, 1) + G)
+    cols = dict(t=t, z_low=z, v_z=v, F_z=F, ke_grains=np.zeros_like(t), dt_over_rayleigh=np.full_like(t, 0.2),
+                dt_over_hertz=np.full_like(t, 0.1), overlap_max=np.zeros_like(t))
+    return cols
+
+
+def test_constant_deceleration_closed_form():
+    v_c, a0 = 2.0, 100.0
+    q = derive(synthetic(v_c, a0), M, G, ZS, R)
+    assert q["impacted"] and q["arrested"]
+    assert q["v_c_measured"] == pytest.approx(v_c, rel=1e-3)
+    assert q["t_c"] == pytest.approx(v_c / a0, abs=2e-4)
+    assert q["d"] == pytest.approx(v_c**2 / (2 * a0), rel=2e-3)
+    assert q["a_peak"] == pytest.approx(a0, rel=0.02)
+    assert q["a_stop"] == pytest.approx(a0, rel=0.02)
+
+
+def test_peak_and_stop_of_a_shaped_profile():
+    # a jump to 300 decaying to a plateau of 50 (the paper's shape: a_peak early, a_stop at the end)
+    shape = lambda s: 50.0 + 250.0 * math.exp(-s / 0.004)
+    q = derive(synthetic(3.0, a_of_t=shape, t_end=0.15), M, G, ZS, R)
+    assert q["arrested"]
+    # the 1 ms smoothing (the accelerometer's bandwidth) rounds the spike, which has a step at contact
+    assert 250.0 < q["a_peak"] <= 300.0
+    assert q["a_stop"] == pytest.approx(50.0, rel=0.03)
+    assert q["t_peak"] < 0.002
+
+
+def test_never_reaching_the_surface_or_never_stopping():
+    q = derive(synthetic(2.0, 100.0, gap=0.1, t_end=0.01), M, G, ZS, R)
+    assert not q["impacted"] and math.isnan(q["d"])
+    q = derive(synthetic(2.0, 5.0, t_end=0.1), M, G, ZS, R)
+    assert q["impacted"] and not q["arrested"] and math.isnan(q["t_c"])
+
+
+def test_acceleration_is_dv_dt_and_positive_while_decelerating():
+    h = synthetic(2.0, 100.0)
+    k = kinematics(h, M, G, ZS)
+    assert np.allclose(k["a"][1:], np.diff(h["v_z"]) / np.diff(h["t"]))
+    during = (k["depth"] > 0.001) & (h["v_z"] < -0.1)
+    assert np.all(k["a"][during] > 0)
+    # before contact: free fall, a = -g
+    assert k["a"][1] == pytest.approx(-G, rel=1e-6)
+
+
+def test_smooth():
+    y = np.array([0, 0, 3, 0, 0], float)
+    assert smooth(y, 3).tolist() == [0, 1, 1, 1, 0]
+    assert smooth(y, 1).tolist() == y.tolist()
+
+
+def test_read_history_errors(tmp_path):
+    p = tmp_path / "h.txt"
+    p.write_text("# t\n1 2\n")
+    with pytest.raises(ReadError, match="rows"):
+        read_history(p)
+    p.write_text("\n".join(" ".join(["1"] * 5) for _ in range(4)))
+    with pytest.raises(ReadError, match="columns"):
+        read_history(p)
+    p.write_text("\n".join(" ".join(["nan"] * len(HISTORY_COLUMNS)) for _ in range(4)))
+    with pytest.raises(ReadError, match="NaN"):
+        read_history(p)
+    with pytest.raises(ReadError):
+        read_history(tmp_path / "none.txt")
+
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "histories"
+
+
+@pytest.mark.skipif(not FIXTURE.is_dir(), reason="no committed real histories")
+def test_real_histories_give_finite_quantities_growing_with_speed():
+    import json
+
+    rows = []
+    for meta_path in sorted(FIXTURE.glob("*.json")):
+        meta = json.loads(meta_path.read_text())
+        h = read_history(meta_path.with_suffix(".txt"))
+        q = derive(h, meta["mass"], meta["g_eff"], meta["z_surface"], meta["radius"])
+        for key in ("d", "t_c", "a_peak", "a_stop"):
+            assert math.isfinite(q[key]), (meta_path.name, key)
+        assert q["d"] == pytest.approx(meta["expected"]["d"], rel=1e-9)
+        rows.append((meta["v_c"], q["d"]))
+    rows.sort()
+    assert len(rows) >= 2
+    assert all(b[1] > a[1] for a, b in zip(rows, rows[1:]))

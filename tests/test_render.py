@@ -1,0 +1,54 @@
+import math
+
+import pytest
+
+from campaign.errors import SetupError
+from campaign.render import fmt_int, fmt_num, fmt_nums, make_env, render_template
+
+
+@pytest.mark.parametrize("value,text", [
+    (1.0, "1"), (0.5, "0.5"), (2.64e-05, "2.64e-05"), (-3.0, "-3"), (-0.0, "0"), (12345678901.0, "1.23456789e+10"),
+    (0.1 + 0.2, "0.3"), (1 / 3, "0.3333333333"), (50000000.0, "50000000"), (7, "7"),
+])
+def test_num_formats_floats_for_liggghts(value, text):
+    assert fmt_num(value) == text
+    assert math.isclose(float(fmt_num(value)), value, rel_tol=1e-9, abs_tol=1e-300)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "1.0", None, True, [1.0]])
+def test_num_refuses_what_is_not_a_finite_number(bad):
+    with pytest.raises((TypeError, ValueError)):
+        fmt_num(bad)
+
+
+def test_int_filter():
+    assert fmt_int(42) == "42"
+    assert fmt_int(3.0) == "3"
+    for bad in (3.5, "3", True, None, math.nan):
+        with pytest.raises((TypeError, ValueError)):
+            fmt_int(bad)
+
+
+def test_nums_joins():
+    assert fmt_nums((1.0, 0.25, 3e7)) == "1 0.25 30000000"
+    with pytest.raises(ValueError):
+        fmt_nums((1.0, math.nan))
+
+
+def test_strict_undefined_is_an_error(tmp_path):
+    (tmp_path / "t.j2").write_text("x = {{ p.missing | num }}\n")
+    env = make_env(user_dir=tmp_path)
+    with pytest.raises(SetupError, match="missing"):
+        render_template("t.j2", {"p": {}}, env)
+
+
+def test_user_folder_overrides_package_templates(tmp_path):
+    (tmp_path / "preamble.j2").write_text("# user preamble\n")
+    env = make_env(user_dir=tmp_path)
+    assert env.get_template("preamble.j2").render() == "# user preamble\n"
+    assert "atom_style granular" in make_env().get_template("preamble.j2").render()
+
+
+def test_no_autoescape():
+    env = make_env()
+    assert env.from_string("{{ s }}").render(s="a < b & c") == "a < b & c"

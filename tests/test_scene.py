@@ -1,0 +1,88 @@
+import math
+
+import pytest
+
+from campaign import catalog
+from campaign.scene import (FIDELITY, Case, coarse_graining, grain_bins, hertz_time, predicted_depth, predicted_t0,
+                            rayleigh_time, size_scene)
+
+GLASS = catalog.MATERIALS["glass-beads"]
+BRONZE = catalog.IMPACTORS["bronze-sphere-1.9"]
+
+
+def case(imp=BRONZE, v=2.0, g=9.81, container="pvc-bucket"):
+    return Case(impactor=imp, material=GLASS, container=catalog.CONTAINERS[container], v_c=v, g_eff=g)
+
+
+def test_depth_prediction_reproduces_fig2_fit():
+    # Fig. 2: d = 0.0189 s * v_c + 0.0185 m for the bronze R = 1.91 cm sphere into glass beads
+    for v in (1.0, 3.0, 5.0):
+        assert predicted_depth(BRONZE, GLASS, v, 9.81) == pytest.approx(0.0189 * v + 0.0185, rel=0.02)
+
+
+def test_t0_prediction_matches_fig8_prefactors():
+    nylon = catalog.IMPACTORS["nylon-sphere-1.9-rho5.03"]
+    ratio = nylon.density / GLASS.bulk_density
+    assert predicted_t0(nylon, GLASS, 9.81) == pytest.approx(0.045 * ratio**0.25, rel=0.05)
+    steel = catalog.IMPACTORS["steel-sphere-2.0"]
+    assert predicted_t0(steel, GLASS, 9.81) == pytest.approx(0.075, rel=0.05)
+    # t0 ~ g^-1/2
+    assert predicted_t0(steel, GLASS, 9.81 / 4) == pytest.approx(2 * predicted_t0(steel, GLASS, 9.81))
+
+
+def test_coarse_graining_hits_the_level_ratio_and_keeps_polydispersity():
+    for name in ("draft", "standard", "fine"):
+        f = FIDELITY[name]
+        cg = coarse_graining(BRONZE, GLASS, f)
+        bins = grain_bins(GLASS, cg, f.n_size_bins)
+        d_mean = sum(d * w for d, w in bins)
+        assert BRONZE.radius / d_mean == pytest.approx(f.r_over_d, rel=1e-9)
+        ds = [d for d, _ in bins]
+        # the real range 0.25-0.42 mm, scaled: ratio of extremes of the bin centres stays inside it
+        assert min(ds) >= 0.25e-3 * cg and max(ds) <= 0.42e-3 * cg
+        assert sum(w for _, w in bins) == pytest.approx(1.0)
+    # never finer than the real grains
+    tiny_imp = catalog.Impactor("x", "sphere", 0.0005, 1e-6, "steel")
+    assert coarse_graining(tiny_imp, GLASS, FIDELITY["fine"]) == 1.0
+
+
+def test_rayleigh_and_hertz_times():
+    # Rayleigh time of a 1 mm grain, E = 1e7, rho = 2500, nu = 0.25 (textbook formula)
+    G = 1e7 / 2.5
+    assert rayleigh_time(1e-3, 2500, 1e7, 0.25) == pytest.approx(math.pi * 1e-3 * math.sqrt(2500 / G) / (0.1631 * 0.25 + 0.8766))
+    # Hertz time decreases with speed as v^-1/5
+    t1 = hertz_time(1e-5, 1e-3, 1e7, 0.25, 1e-5, 1e-3, 1e7, 0.25, 1.0)
+    t32 = hertz_time(1e-5, 1e-3, 1e7, 0.25, 1e-5, 1e-3, 1e7, 0.25, 32.0)
+    assert t1 / t32 == pytest.approx(2.0)
+
+
+def test_scene_timestep_is_the_stated_fraction_of_the_smallest_time():
+    for v in (0.5, 5.0):
+        for name in ("draft", "fine"):
+            s = size_scene(case(v=v), FIDELITY[name])
+            t_min = min(s.rayleigh_time, s.hertz_time_gg, s.hertz_time_gi)
+            assert s.timestep <= s.dt_fraction * t_min * 1.005
+            assert s.timestep >= s.dt_fraction * t_min * 0.99
+
+
+def test_scene_sizes_grow_with_speed_and_level():
+    slow, fast = size_scene(case(v=0.5), FIDELITY["draft"]), size_scene(case(v=5.0), FIDELITY["draft"])
+    assert fast.bed_depth > slow.bed_depth and fast.predicted_depth > slow.predicted_depth
+    assert fast.bed_depth >= fast.predicted_depth + 2.0 * BRONZE.radius - 1e-12
+    draft, fine = size_scene(case(), FIDELITY["draft"]), size_scene(case(), FIDELITY["fine"])
+    assert fine.n_grains > 5 * draft.n_grains and fine.bed_radius > draft.bed_radius
+    assert fine.timestep < draft.timestep
+
+
+def test_real_wall_when_the_container_is_narrower():
+    big = catalog.IMPACTORS["steel-sphere-5.0"]
+    s = size_scene(case(imp=big, v=7.0, container="glass-jar"), FIDELITY["draft"])
+    assert s.wall_is_real and s.bed_radius == pytest.approx(0.05)
+    assert s.bottom_is_real and s.bed_depth == pytest.approx(0.09)
+    s2 = size_scene(case(), FIDELITY["draft"])
+    assert not s2.wall_is_real and s2.bed_radius < 0.1425
+
+
+def test_impactor_reaches_v_c_at_the_surface():
+    s = size_scene(case(v=1.0), FIDELITY["draft"])
+    assert s.v_start**2 + 2 * 9.81 * s.gap == pytest.approx(1.0)

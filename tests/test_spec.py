@@ -1,0 +1,128 @@
+import math
+
+import pytest
+
+from campaign.errors import SpecError
+from campaign.spec import load_spec, parse_spec
+
+BASE = {
+    "name": "t",
+    "fidelity": "draft",
+    "bed": {"material": "glass-beads", "container": "pvc-bucket", "seed": 1},
+    "sweep": {"impactor": ["bronze-sphere-1.9"], "v_c": [1.0, 2.0], "g_eff": [9.81]},
+}
+
+
+def spec_with(**changes):
+    import copy
+
+    d = copy.deepcopy(BASE)
+    for path, value in changes.items():
+        keys = path.split("__")
+        node = d
+        for k in keys[:-1]:
+            node = node[k]
+        if value is DELETE:
+            del node[keys[-1]]
+        else:
+            node[keys[-1]] = value
+    return d
+
+
+DELETE = object()
+
+
+def test_demo_spec_loads():
+    from pathlib import Path
+
+    s = load_spec(Path(__file__).resolve().parent.parent / "campaigns" / "demo.toml")
+    assert s.name == "demo" and s.fidelity == "draft"
+    assert s.material.id == "glass-beads" and s.container.id == "pvc-bucket"
+    assert len(s.v_c) >= 6 and min(s.v_c) == 0.5 and max(s.v_c) == 5.0
+    assert s.impactors[0].radius == 0.0191
+
+
+def test_base_parses():
+    s = parse_spec(spec_with())
+    assert s.v_c == (1.0, 2.0) and s.g_eff == (9.81,)
+
+
+@pytest.mark.parametrize("changes,key,words", [
+    ({"colour": "red"}, "colour", "unknown key"),
+    ({"bed__grain": 1}, "bed.grain", "unknown key"),
+    ({"fidelity": "ultra"}, "fidelity", "allowed: draft, fine, standard, tiny"),
+    ({"bed__material": "sand"}, "bed.material", "unknown id; allowed: aluminum-shot"),
+    ({"bed__container": 3}, "bed.container", "catalogue id"),
+    ({"sweep__v_c": []}, "sweep.v_c", "empty sweep"),
+    ({"sweep__v_c": [1.0, -2.0]}, "sweep.v_c[1]", "out of range"),
+    ({"sweep__v_c": [0.0]}, "sweep.v_c[0]", "out of range"),
+    ({"sweep__v_c": [math.nan]}, "sweep.v_c[0]", "finite"),
+    ({"sweep__v_c": [math.inf]}, "sweep.v_c[0]", "finite"),
+    ({"sweep__v_c": ["fast"]}, "sweep.v_c[0]", "a number"),
+    ({"sweep__v_c": [True]}, "sweep.v_c[0]", "a number"),
+    ({"sweep__v_c": [1.0, 1.0]}, "sweep.v_c", "duplicate"),
+    ({"sweep__v_c": [50.0]}, "sweep.v_c[0]", "(0.05, 10]"),
+    ({"sweep__g_eff": [100.0]}, "sweep.g_eff[0]", "out of range"),
+    ({"sweep__g_eff": [0.0]}, "sweep.g_eff[0]", "out of range"),
+    ({"sweep__impactor": ["bronze-sphere-1.9", "bronze-sphere-1.9"]}, "sweep.impactor", "duplicate"),
+    ({"sweep__impactor": []}, "sweep.impactor", "empty sweep"),
+    ({"sweep__impactor": ["unobtainium"]}, "sweep.impactor[0]", "unknown id"),
+    ({"name": "a b"}, "name", "letters, digits"),
+    ({"name": "x\nshell rm -rf /"}, "name", "letters, digits"),
+    ({"name": "${x}"}, "name", "letters, digits"),
+    ({"bed__seed": -1}, "bed.seed", "out of range"),
+    ({"bed__seed": 1.5}, "bed.seed", "an integer"),
+    ({"bed": DELETE}, "bed", "missing"),
+    ({"sweep__v_c": DELETE}, "sweep.v_c", "missing"),
+    ({"run": {"ranks_per_run": 0}}, "run.ranks_per_run", "out of range"),
+    ({"run": {"threads": 2}}, "run.threads", "unknown key"),
+])
+def test_bad_specs_name_key_value_and_allowed(changes, key, words):
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec_with(**changes), source="spec.toml")
+    msg = str(err.value)
+    assert err.value.key == key, msg
+    assert msg.startswith(f"spec.toml: {key} = "), msg
+    assert words in msg, msg
+
+
+def test_inline_entries():
+    s = parse_spec(spec_with(
+        bed__material={"d_min": 1e-3, "d_max": 2e-3, "bulk_density": 1500.0, "friction": 0.5},
+        bed__container={"diameter": 0.2, "height": 0.3},
+        sweep__impactor=[{"shape": "sphere", "radius": 0.0191, "mass": 0.201, "material": "bronze"}],
+    ))
+    assert s.material.friction == 0.5 and s.material.packing_fraction == 0.6
+    assert s.container.radius == pytest.approx(0.1) and s.container.fill_depth == pytest.approx(0.27)
+    assert s.impactors[0].density == pytest.approx(0.201 / (4 / 3 * math.pi * 0.0191**3))
+
+
+@pytest.mark.parametrize("entry,key", [
+    ({"shape": "cube", "radius": 0.01, "mass": 0.1, "material": "steel"}, "sweep.impactor[0].shape"),
+    ({"shape": "sphere", "radius": 0.01, "mass": 0.1}, "sweep.impactor[0].material"),
+    ({"shape": "sphere", "radius": -0.01, "mass": 0.1, "material": "steel"}, "sweep.impactor[0].radius"),
+    ({"shape": "sphere", "radius": 0.01, "mass": 100.0, "material": "steel"}, "sweep.impactor[0].mass"),
+    ({"shape": "disk", "radius": 0.01, "mass": 0.01, "material": "bronze"}, "sweep.impactor[0].height"),
+    ({"shape": "sphere", "radius": 0.01, "mass": 0.01, "material": "bronze", "height": 0.01}, "sweep.impactor[0].height"),
+    ({"shape": "sphere", "radius": 0.01, "mass": 0.01, "material": "bronze", "id": "a#b"}, "sweep.impactor[0].id"),
+    ({"shape": "sphere", "radius": 0.01, "mass": 1e-4 * 1.0001, "material": "bronze"}, "sweep.impactor[0].mass"),
+])
+def test_bad_inline_impactors(entry, key):
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec_with(sweep__impactor=[entry]))
+    assert err.value.key == key, str(err.value)
+
+
+def test_bad_inline_material_order():
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec_with(bed__material={"d_min": 3e-3, "d_max": 2e-3, "bulk_density": 1500.0}))
+    assert err.value.key == "bed.material.d_min"
+
+
+def test_toml_errors_name_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('name = "x"\nname = "y"\n')
+    with pytest.raises(SpecError, match="bad.toml.*not valid TOML"):
+        load_spec(p)
+    with pytest.raises(SpecError, match="file not found"):
+        load_spec(tmp_path / "none.toml")
