@@ -43,6 +43,8 @@ TABLE: tuple[Known, ...] = (
     Known("unknown-command", r"^ERROR.*Unknown command", True,
           "LIGGGHTS does not know a command of the deck (a template bug, or a different LIGGGHTS build)"),
     Known("error", r"^ERROR.*", True, "LIGGGHTS stopped with an ERROR"),
+    Known("crash", r"Signal: Segmentation fault|Signal: Aborted|Signal: Bus error|Signal: Floating point", True,
+          "LIGGGHTS crashed (segmentation fault, abort, bus or floating-point error)"),
     Known("mpi-abort", r"MPI_ABORT was invoked|mpirun noticed that process", True,
           "an MPI rank aborted (its message may be above)"),
 )
@@ -72,11 +74,15 @@ RUNNER_CLASSES = {
     "missing-binary": "the LIGGGHTS (or MPI) binary was not found",
     "hang": "no progress in the log for longer than run.hang_timeout: killed",
     "killed": "the process was killed by a signal",
+    "crash": "LIGGGHTS crashed (segmentation fault, abort, bus or floating-point error)",
     "exit-status": "non-zero exit status without a known message",
     "missing-output": "the run ended without writing its expected output",
     "postprocess": "the output could not be reduced to derived quantities",
     "bed-failed": "the bed this impact needs failed",
 }
+
+
+CRASH_SIGNALS = {11: "SIGSEGV", 6: "SIGABRT", 7: "SIGBUS", 8: "SIGFPE"}
 
 
 @dataclass(frozen=True)
@@ -118,7 +124,13 @@ def classify(exit_status: int | None, screen: str, log: str, outputs_present: bo
         if lines:
             return Verdict(False, known.cls, known.description, tuple(lines), warnings)
     if exit_status is not None and exit_status < 0:
-        return Verdict(False, "killed", RUNNER_CLASSES["killed"], (f"signal {-exit_status}",), warnings)
+        sig = -exit_status
+        if sig in CRASH_SIGNALS:
+            return Verdict(False, "crash", RUNNER_CLASSES["crash"], (f"signal {sig} ({CRASH_SIGNALS[sig]})",), warnings)
+        return Verdict(False, "killed", RUNNER_CLASSES["killed"], (f"signal {sig}",), warnings)
+    if exit_status in (139, 134, 135, 136):  # a shell or launcher reporting 128 + a crash signal
+        sig = exit_status - 128
+        return Verdict(False, "crash", RUNNER_CLASSES["crash"], (f"exit {exit_status}: signal {sig} ({CRASH_SIGNALS[sig]})",), warnings)
     if exit_status not in (0, None):
         tail = tuple(ln for ln in screen.strip().splitlines()[-5:])
         return Verdict(False, "exit-status", RUNNER_CLASSES["exit-status"], tail, warnings)
