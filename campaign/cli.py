@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -258,6 +259,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("campaign: interrupted; finished runs are kept, rerun to complete the rest", file=sys.stderr)
         return 130
+    except OSError as exc:
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"campaign: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bug: still one line, the traceback on request
+        if os.environ.get("CAMPAIGN_DEBUG"):
+            raise
+        print(f"campaign: internal error: {type(exc).__name__}: {exc} (set CAMPAIGN_DEBUG=1 for the traceback)",
+              file=sys.stderr)
+        return 70
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import errno
 import math
 import os
 import signal
@@ -26,7 +27,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from . import failures
-from .errors import CampaignError, ReadError, SetupError
+from .errors import CampaignError, ReadError, RunError, SetupError
 from .machine import Machine
 from .plan import BedParams, ImpactParams, Plan, make_plan
 from .spec import Spec
@@ -186,7 +187,25 @@ def _read(path: Path) -> str:
 
 def execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, hang_timeout: float,
                 stop: threading.Event, log=print, provenance: dict | None = None) -> dict:
-    """Run one task to done or failed, retrying recoverable failures; returns its final status."""
+    """Run one task to done or failed, retrying recoverable failures; returns its final status.
+
+    A full disk stops the campaign (every other run would fail too): RunError.
+    """
+    try:
+        return _execute_run(task, machine, ranks, max_retries, hang_timeout, stop, log, provenance)
+    except OSError as exc:
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            try:
+                write_status(task.run_dir, "failed", reason="disk-full", detail=str(exc), child_pid=None)
+            except OSError:
+                pass
+            raise RunError("disk full: free space, then run again (finished runs are kept)", run_dir=task.run_dir,
+                           reason="disk-full") from None
+        raise
+
+
+def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, hang_timeout: float,
+                 stop: threading.Event, log, provenance) -> dict:
     from .reduce import reduce_run
 
     rd = task.run_dir

@@ -94,7 +94,7 @@ def _number(key, value, lo, hi, source, *, lo_open=True, integer=False):
 def _string(key, value, pattern, allowed, source):
     if not isinstance(value, str):
         raise SpecError(key, value, f"must be a string: {allowed}", source)
-    if not pattern.match(value):
+    if not pattern.fullmatch(value):
         raise SpecError(key, value, allowed, source)
     return value
 
