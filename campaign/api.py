@@ -27,7 +27,7 @@ def results(spec: Spec | str | Path, runs_root: str | Path | None = None, write_
     Rebuilds ``runs/<name>/results.h5`` from the run folders (unless write_h5 is False).
     """
     from .plan import make_plan
-    from .results import collect, write_hdf5
+    from .gather import collect, write_hdf5
     from .runner import campaign_dir
 
     spec, root = _resolve(spec, runs_root)

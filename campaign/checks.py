@@ -10,7 +10,8 @@ Each check returns a dict {name, fatal, detail, value, limit}.  Fatal checks
 * overlap: the deepest grain-impactor overlap exceeded ``OVERLAP_LIMIT`` of the smallest grain radius;
 * energy-rise: grain kinetic energy rose above what the impact could supply;
 * not-arrested: the impactor never came to rest within the time cap;
-* blow-up (fatal): non-finite or absurd impactor speed.
+* blow-up (fatal): non-finite or absurd impactor speed, or grain kinetic energy beyond
+  ``ENERGY_BLOWUP`` times what the impact supplies; the runner retries it with half the step.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ import numpy as np
 
 BOTTOM_MARGIN = 1.0  # impactor radii between the lowest point and the floor
 OVERLAP_LIMIT = 0.10  # of the smallest grain radius
-ENERGY_FACTOR = 1.5  # grain KE may not exceed this times the energy the impact supplies
+ENERGY_FACTOR = 1.5  # grain KE may not exceed this times the energy the impact supplies (flag)
+ENERGY_BLOWUP = 10.0  # beyond this times the supplied energy the run has blown up (fatal)
 SPEED_FACTOR = 3.0  # |v_z| beyond SPEED_FACTOR * v_c + 1 m/s is a blow-up
 
 
@@ -61,7 +63,10 @@ def run_checks(hist: dict, q: dict, params, bed: dict, screen: str = "") -> list
     supplied = 0.5 * params.mass * params.v_c**2 + params.mass * params.g_eff * (max(max_depth, 0) + params.gap)
     ke = hist["ke_grains"]
     rise = float(np.max(ke) - ke[0])
-    if rise > ENERGY_FACTOR * supplied:
+    if rise > ENERGY_BLOWUP * supplied:
+        out.append(_check("blow-up", True, f"grain kinetic energy rose by {rise:.3g} J, {rise / supplied:.0f}x what the "
+                          f"impact supplies ({supplied:.3g} J)", rise, ENERGY_BLOWUP * supplied))
+    elif rise > ENERGY_FACTOR * supplied:
         out.append(_check("energy-rise", False, f"grain kinetic energy rose by {rise:.3g} J, the impact supplies "
                           f"{supplied:.3g} J", rise, ENERGY_FACTOR * supplied))
     if q.get("impacted") and not q.get("arrested"):

@@ -17,6 +17,7 @@ import dataclasses
 import errno
 import math
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -35,6 +36,7 @@ from .store import (atomic_write, campaign_lock, effective_state, pid_alive, pre
                     read_status, run_identity, write_json, write_status)
 
 BED_OUTPUTS = ("bed.restart", "bed.dump")
+MIN_FREE_BYTES = 1 << 20  # less free space than this after a run: the disk is full
 IMPACT_OUTPUTS = ("history.txt",)
 
 
@@ -229,6 +231,9 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
         rc, runner_cls, wall = launch(cmd, rd, hang_timeout, stop,
                                       on_start=lambda pid: write_status(rd, "running", child_pid=pid))
         screen, logtext = _read(rd / "stdout.txt"), _read(rd / "log.liggghts")
+        if shutil.disk_usage(rd).free < MIN_FREE_BYTES:
+            # LIGGGHTS does not check its writes: a full disk leaves truncated files and exit 0
+            raise OSError(errno.ENOSPC, f"no space left after LIGGGHTS ran in {rd}")
         present = all((rd / o).exists() for o in task.outputs)
         if runner_cls:
             verdict = failures.Verdict(False, runner_cls, failures.RUNNER_CLASSES.get(runner_cls, runner_cls),
