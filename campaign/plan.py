@@ -13,7 +13,7 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 
 from .catalog import SOLIDS, Container, Impactor, Material
-from .scene import FIDELITY, G_EARTH, Case, Scene, settle_estimate, size_scene, solid_modulus
+from .scene import FIDELITY, G_EARTH, Case, Fidelity, Scene, settle_estimate, size_scene, solid_modulus
 from .spec import Spec
 
 BED_INSERT_FRACTION = 0.30  # solid fraction of the random insertion before settling
@@ -124,6 +124,10 @@ class ImpactParams:
     chunk_steps: int
     rest_speed: float
     rest_chunks: int
+    frozen_beyond: float = 0.0  # grains farther than this from the axis are frozen (0: none)
+    frozen_below: float = 0.0  # grains lower than this are frozen (0: none)
+    dump_every: int = 0  # VTK snapshots of grains and impactor every this many steps (0: none)
+    redo_of: str = ""  # the flagged run this one redoes with a larger domain or a smaller step
 
     kind = "impact"
 
@@ -170,8 +174,9 @@ def primes_for(seed: int, count: int = 12) -> tuple[int, ...]:
     return tuple(out)
 
 
-def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_real: bool, top_clearance: float) -> BedParams:
-    mat, fid = spec.material, FIDELITY[spec.fidelity]
+def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_real: bool, top_clearance: float,
+               fid: Fidelity) -> BedParams:
+    mat = spec.material
     d_max, d_min = scene.d_max, scene.d_min
     insert_radius = radius - 0.5 * d_max
     mass = mat.bulk_density * math.pi * radius**2 * depth
@@ -202,8 +207,7 @@ def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_re
     )
 
 
-def impact_params(spec: Spec, case: Case, scene: Scene, bed: BedParams, bed_dir: str) -> ImpactParams:
-    fid = FIDELITY[spec.fidelity]
+def impact_params(spec: Spec, case: Case, scene: Scene, bed: BedParams, bed_dir: str, fid: Fidelity) -> ImpactParams:
     imp = case.impactor
     dt = scene.timestep
     chunk = max(1, int(round(0.001 / dt)))  # rest checks every ~1 ms
@@ -221,6 +225,10 @@ def impact_params(spec: Spec, case: Case, scene: Scene, bed: BedParams, bed_dir:
         output_every=scene.output_every, max_steps=max_steps, chunk_steps=chunk,
         rest_speed=max(0.01, fid.rest_speed_fraction * case.v_c),
         rest_chunks=max(1, int(round(fid.rest_time / (chunk * dt)))),
+        frozen_beyond=(fid.active_radius_factor * imp.radius if fid.active_radius_factor else 0.0),
+        frozen_below=(max(0.0, bed.bed_depth - scene.predicted_depth - fid.active_depth_factor * imp.radius)
+                      if fid.active_depth_factor else 0.0),
+        dump_every=(max(1, int(round(spec.snapshot_interval / dt))) if spec.snapshot_interval else 0),
     )
 
 
@@ -229,18 +237,21 @@ def cases(spec: Spec) -> list[Case]:
             for i, g, v in itertools.product(spec.impactors, spec.g_eff, spec.v_c)]
 
 
-def make_plan(spec: Spec, liggghts_version: str) -> Plan:
+def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = None,
+              fidelity: Fidelity | None = None, redo_of: dict[int, str] | None = None) -> Plan:
     """Expand a spec into beds and impacts (pure: the version is given, not looked up).
 
     A bed's folder name is its identity hash, which the impacts' decks refer to.
+    ``case_list`` replaces the spec's product (benchmarks); ``fidelity`` replaces its
+    level (redos with a larger domain); ``redo_of`` maps case index -> redone run.
     """
     from .store import run_dir_name
 
     def bed_dir_of(p):
         return run_dir_name(p, liggghts_version)
 
-    fid = FIDELITY[spec.fidelity]
-    all_cases = cases(spec)
+    fid = fidelity or FIDELITY[spec.fidelity]
+    all_cases = list(case_list) if case_list is not None else cases(spec)
     scenes = [size_scene(c, fid) for c in all_cases]
     groups: dict[tuple, list[int]] = {}
     for k, sc in enumerate(scenes):
@@ -253,12 +264,15 @@ def make_plan(spec: Spec, liggghts_version: str) -> Plan:
         wall_real = any(scenes[k].wall_is_real for k in members)
         clearance = max(2 * all_cases[k].impactor.radius + all_cases[k].impactor.height + scenes[k].gap
                         for k in members) + 0.01
-        bp = bed_params(spec, scenes[members[0]], radius, depth, wall_real, clearance)
+        bp = bed_params(spec, scenes[members[0]], radius, depth, wall_real, clearance, fid)
         bdir = bed_dir_of(bp)
         for k in members:
             sc = replace(scenes[k], bed_radius=radius, bed_depth=depth, wall_is_real=wall_real,
                          n_grains=bp.n_grains_estimate,
                          impact_particle_steps=float(scenes[k].impact_steps) * bp.n_grains_estimate)
-            impacts[k] = PlannedImpact(all_cases[k], sc, impact_params(spec, all_cases[k], sc, bp, bdir))
+            ip = impact_params(spec, all_cases[k], sc, bp, bdir, fid)
+            if redo_of and k in redo_of:
+                ip = replace(ip, redo_of=redo_of[k])
+            impacts[k] = PlannedImpact(all_cases[k], sc, ip)
         beds.append(PlannedBed(bp, tuple(members)))
     return Plan(spec=spec, beds=tuple(beds), impacts=tuple(impacts))

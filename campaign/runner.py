@@ -357,7 +357,13 @@ def run_campaign(spec: Spec, runs_root: Path, machine: Machine, jobs: int = 1, w
                  log=print) -> dict:
     """Run every run of the spec that is not done yet; report counts."""
     version = machine.version()
-    plan = make_plan(spec, version)
+    return run_plan(make_plan(spec, version), version, runs_root, machine, jobs, wait_lock, log)
+
+
+def run_plan(plan: Plan, version: str, runs_root: Path, machine: Machine, jobs: int = 1, wait_lock: bool = False,
+             log=print) -> dict:
+    """Run every run of a plan that is not done yet, under the campaign's lock."""
+    spec = plan.spec
     cdir = campaign_dir(spec, runs_root)
     with campaign_lock(cdir, wait=wait_lock):
         beds, impacts = tasks_for(plan, cdir, version)
@@ -366,10 +372,11 @@ def run_campaign(spec: Spec, runs_root: Path, machine: Machine, jobs: int = 1, w
         todo = len(all_tasks) - len(already)
         if todo == 0:
             log(f"campaign {spec.name}: all {len(all_tasks)} runs are done already; nothing to do")
-            return {"done_before": len(already), "attempted": {}, "total": len(all_tasks)}
+            return {"done_before": len(already), "attempted": {}, "total": len(all_tasks),
+                    "beds": beds, "impacts": impacts}
         log(f"campaign {spec.name}: {len(already)} of {len(all_tasks)} runs done already; running {todo} "
             f"with up to {jobs} at a time")
         ex = LocalExecutor(machine, jobs, spec.run.ranks_per_run, spec.run.max_retries, spec.run.hang_timeout, log,
                            provenance={"git_commit": git_commit(), "liggghts_version": version})
         outcome = ex.execute(beds, impacts)
-    return {"done_before": len(already), "attempted": outcome, "total": len(all_tasks)}
+    return {"done_before": len(already), "attempted": outcome, "total": len(all_tasks), "beds": beds, "impacts": impacts}

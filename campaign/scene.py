@@ -45,6 +45,8 @@ class Fidelity:
     rest_time: float  # s, stop once the impactor has been at rest this long
     rest_speed_fraction: float  # at rest: |v_z| < max(0.01 m/s, this * v_c)
     description: str
+    active_radius_factor: float = 0.0  # freeze grains beyond this * R from the axis (0: none)
+    active_depth_factor: float = 0.0  # freeze grains deeper than predicted d + this * R (0: none)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -57,25 +59,37 @@ FIDELITY: dict[str, Fidelity] = {
             name="tiny", r_over_d=2.0, n_size_bins=2, wall_factor=2.0, bottom_factor=1.0,
             dt_fraction=0.25, settle_ke=3e-4, mesh_level=2, output_interval=2e-4,
             duration_factor=2.5, rest_time=0.005, rest_speed_fraction=0.03,
-            description="tests only: a few thousand grains, answers are qualitative",
+            description="tests only: ~1,000 grains, R/d = 2, wall at 2R; answers are qualitative",
         ),
         Fidelity(
             name="draft", r_over_d=4.5, n_size_bins=3, wall_factor=3.0, bottom_factor=2.0,
             dt_fraction=0.25, settle_ke=1e-4, mesh_level=3, output_interval=1e-4,
             duration_factor=3.0, rest_time=0.01, rest_speed_fraction=0.02,
-            description="laptop level: R/d = 4.5, wall at 3R, bottom 2R below the predicted depth",
+            description="laptop level: R/d = 4.5, wall at 3R, bottom 2R below the predicted depth, dt = 0.25 T_min",
         ),
         Fidelity(
-            name="standard", r_over_d=6.5, n_size_bins=4, wall_factor=4.0, bottom_factor=2.5,
+            name="standard", r_over_d=5.5, n_size_bins=4, wall_factor=4.0, bottom_factor=2.5,
             dt_fraction=0.2, settle_ke=5e-5, mesh_level=3, output_interval=1e-4,
             duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
-            description="workstation level: R/d = 6.5, wall at 4R, bottom 2.5R below the predicted depth",
+            description="workstation level: R/d = 5.5, wall at 4R, bottom 2.5R, dt = 0.2 T_min",
         ),
         Fidelity(
-            name="fine", r_over_d=9.0, n_size_bins=5, wall_factor=5.0, bottom_factor=3.0,
-            dt_fraction=0.15, settle_ke=2e-5, mesh_level=4, output_interval=5e-5,
+            name="fine", r_over_d=6.0, n_size_bins=5, wall_factor=4.5, bottom_factor=2.5,
+            dt_fraction=0.15, settle_ke=3e-5, mesh_level=4, output_interval=1e-4,
+            duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
+            description="R/d = 6, wall at 4.5R, bottom 2.5R, dt = 0.15 T_min",
+        ),
+        Fidelity(
+            name="reference", r_over_d=6.5, n_size_bins=5, wall_factor=5.0, bottom_factor=3.0,
+            dt_fraction=0.15, settle_ke=2e-5, mesh_level=4, output_interval=1e-4,
+            duration_factor=3.0, rest_time=0.02, rest_speed_fraction=0.02,
+            description="the finest level that runs on 2 cores (~250k grains): the benchmark's reference",
+        ),
+        Fidelity(
+            name="cluster", r_over_d=9.0, n_size_bins=6, wall_factor=6.0, bottom_factor=3.5,
+            dt_fraction=0.1, settle_ke=1e-5, mesh_level=4, output_interval=5e-5,
             duration_factor=3.5, rest_time=0.02, rest_speed_fraction=0.02,
-            description="cluster level: R/d = 9, wall at 5R, bottom 3R below the predicted depth",
+            description="cluster level: R/d = 9, wall at 6R, bottom 3.5R, dt = 0.1 T_min (~1M grains)",
         ),
     ]
 }

@@ -37,7 +37,8 @@ from .scene import FIDELITY
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
-TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run"}
+TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output"}
+OUTPUT_KEYS = {"snapshot_interval"}
 BED_KEYS = {"material", "container", "seed"}
 SWEEP_KEYS = {"impactor", "v_c", "g_eff"}
 RUN_KEYS = {"ranks_per_run", "max_retries", "hang_timeout", "redo_flagged"}
@@ -65,6 +66,7 @@ class Spec:
     v_c: tuple[float, ...]
     g_eff: tuple[float, ...]
     run: RunOptions = field(default_factory=RunOptions)
+    snapshot_interval: float = 0.0  # s between VTK snapshots of impacts (0: none)
     description: str = ""
     source: str = ""  # the file it came from, for messages
 
@@ -273,8 +275,14 @@ def parse_spec(data: dict, source: str = "") -> Spec:
         hang_timeout=_number("run.hang_timeout", run.get("hang_timeout", 600.0), 1.0, 86400.0, src),
         redo_flagged=_bool("run.redo_flagged", run.get("redo_flagged", False), src),
     )
+    output = _table("output", data.get("output", {}), src)
+    _keys("output", output, OUTPUT_KEYS, src)
+    snap = output.get("snapshot_interval", 0.0)
+    if isinstance(snap, bool) or snap != 0:
+        snap = _number("output.snapshot_interval", snap, 1e-5, 1.0, src)
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seed=seed,
-                impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, description=description, source=source)
+                impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap),
+                description=description, source=source)
 
 
 def _bool(key, value, source):

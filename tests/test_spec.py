@@ -50,7 +50,7 @@ def test_base_parses():
 @pytest.mark.parametrize("changes,key,words", [
     ({"colour": "red"}, "colour", "unknown key"),
     ({"bed__grain": 1}, "bed.grain", "unknown key"),
-    ({"fidelity": "ultra"}, "fidelity", "allowed: draft, fine, standard, tiny"),
+    ({"fidelity": "ultra"}, "fidelity", "allowed: cluster, draft, fine, reference, standard, tiny"),
     ({"bed__material": "sand"}, "bed.material", "unknown id; allowed: aluminum-shot"),
     ({"bed__container": 3}, "bed.container", "catalogue id"),
     ({"sweep__v_c": []}, "sweep.v_c", "empty sweep"),

@@ -1,0 +1,28 @@
+"""Cost of a finished LIGGGHTS run, read from its screen output: steps, atoms, core-seconds."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+LOOP_RE = re.compile(r"^Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", re.MULTILINE)
+
+
+def loop_stats(text: str) -> dict:
+    """Sum of every 'Loop time' line: wall seconds in runs, core-seconds, steps, particle-steps."""
+    wall = core = steps = psteps = 0.0
+    for m in LOOP_RE.finditer(text):
+        t, procs, n, atoms = float(m.group(1)), int(m.group(2)), int(m.group(3)), int(m.group(4))
+        wall += t
+        core += t * procs
+        steps += n
+        psteps += n * atoms
+    return {"loop_wall": wall, "core_seconds": core, "steps": int(steps), "particle_steps": psteps,
+            "particle_steps_per_core_second": psteps / core if core > 0 else float("nan")}
+
+
+def run_stats(run_dir: Path) -> dict:
+    try:
+        return loop_stats((Path(run_dir) / "stdout.txt").read_text(errors="replace"))
+    except FileNotFoundError:
+        return loop_stats("")
