@@ -12,6 +12,8 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$HERE"
 
 APT_PACKAGES=(liggghts openmpi-bin procps git)
+# the tests also start a real single-node Slurm (tests/slurm/cluster.sh)
+TEST_PACKAGES=(slurm-wlm munge libpmix-dev)
 
 say() { printf '[setup] %s\n' "$*"; }
 
@@ -26,7 +28,7 @@ apt_missing() {
 }
 
 install_debian() {
-  local want=("${APT_PACKAGES[@]}")
+  local want=("${APT_PACKAGES[@]}" "$@")
   if ! command -v python3 >/dev/null 2>&1; then want+=(python3); fi
   if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then want+=(python3-venv); fi
   mapfile -t missing < <(apt_missing "${want[@]}" | sed '/^$/d')
@@ -54,7 +56,7 @@ install_python() {
 }
 
 setup() {
-  install_debian
+  install_debian "$@"
   install_python
   mkdir -p runs
 }
@@ -71,7 +73,7 @@ case "${1:-env}" in
     .venv/bin/campaign results campaigns/demo.toml --csv runs/demo/results.csv
     ;;
   test)
-    setup
+    setup "${TEST_PACKAGES[@]}"
     shift || true
     exec .venv/bin/python -m pytest -q tests "$@"
     ;;

@@ -5,6 +5,8 @@
     campaign run     SPEC [-j N]           run what is not finished yet
     campaign status  SPEC [--json]         counts by state, what failed and why, flags
     campaign results SPEC [--csv FILE]     the derived quantities, one row a run
+    campaign submit  SPEC [--pretend]      array jobs on Slurm (PBS/LSF scripts with --pretend)
+    campaign cancel  SPEC                  cancel what the campaign has queued
 """
 
 from __future__ import annotations
@@ -168,14 +170,28 @@ def status_report(spec, root):
             name = f"{kind}-{digest[:12]}"
             st = read_status(cdir / name) or {}
             res = read_json(cdir / name / "result.json") if kind == "impact" else None
-            runs.append({"run": name, "kind": kind, "state": effective_state(cdir / name),
+            runs.append({"run": name, "kind": kind, "state": effective_state(cdir / name), "dir": cdir / name,
                          "reason": st.get("reason"), "detail": st.get("detail"), "lines": st.get("lines") or [],
                          "attempts": len(st.get("attempts") or []),
                          "checks": (res or {}).get("checks", []),
                          "label": (f"{p.impactor} v_c {p.v_c:g} g {p.g_eff:g}" if kind == "impact" else "bed")})
+    submitted = [r["dir"] for r in runs if r["state"] != "done" and (r["dir"] / "batch.json").exists()]
+    if submitted:
+        from .batch import reconcile
+
+        try:
+            merged = reconcile(submitted)
+        except CampaignError as exc:
+            print(f"note: cannot ask the scheduler ({exc}); showing the run folders' own states", file=sys.stderr)
+        else:
+            for r in runs:
+                if r["dir"] in merged:
+                    r["state"] = merged[r["dir"]]
+                    r["job_id"] = (read_json(r["dir"] / "batch.json") or {}).get("job_id")
     counts = {}
     for r in runs:
         counts[r["state"]] = counts.get(r["state"], 0) + 1
+        r["dir"] = str(r["dir"])
     return {"campaign": spec.name, "dir": str(cdir), "counts": counts, "runs": runs}
 
 
@@ -188,6 +204,11 @@ def cmd_status(args) -> int:
     counts = ", ".join(f"{v} {k}" for k, v in sorted(rep["counts"].items()))
     print(f"campaign {rep['campaign']} ({rep['dir']}): {counts}")
     for r in rep["runs"]:
+        if r["state"] in ("queued", "running") and r.get("job_id"):
+            print(f"  {r['state']:11s} {r['run']} {r['label']}: job {r['job_id']}")
+        if r["state"] in ("cancelled", "killed", "timeout", "lost"):
+            print(f"  {r['state']:11s} {r['run']} {r['label']}: job {r.get('job_id')} ended without finishing the run"
+                  " (resubmit with: campaign submit --retry-failed)")
         if r["state"] in ("failed", "interrupted"):
             why = r["reason"] or r["state"]
             print(f"  {r['state']:11s} {r['run']} {r['label']}: {why}"
@@ -195,6 +216,77 @@ def cmd_status(args) -> int:
                   + (f" [{r['lines'][0][:140]}]" if r["lines"] else ""))
         for c in r["checks"]:
             print(f"  flagged     {r['run']} {r['label']}: {c['name']}: {c['detail']}")
+    return 0
+
+
+def cmd_exec_run(args) -> int:
+    """Run one prepared run folder (what a batch job does); exit 0 when it is done."""
+    import threading
+
+    from .machine import Machine
+    from .runner import execute_run, task_from_dir
+    from .store import is_done, read_json
+
+    run_dir = Path(args.run_dir).resolve()
+    task = task_from_dir(run_dir)
+    if is_done(run_dir):
+        print(f"{task.name}: done already")
+        return 0
+    if task.depends_on and not is_done(run_dir.parent / task.depends_on):
+        from .store import write_status
+
+        write_status(run_dir, "failed", reason="bed-failed", detail=f"its bed {task.depends_on} is not done",
+                     child_pid=None)
+        print(f"{task.name}: its bed {task.depends_on} is not done", file=sys.stderr)
+        return 1
+    opts = (read_json(run_dir / "params.json") or {}).get("run_options", {})
+    prov = {"job_id": args.job_id} if args.job_id else {}
+    from .runner import git_commit
+
+    prov["git_commit"] = git_commit()
+    st = execute_run(task, Machine.from_env(), args.ranks, opts.get("max_retries", 2), opts.get("hang_timeout", 600.0),
+                     threading.Event(), print, prov)
+    print(f"{task.name}: {st.get('state')}" + (f" ({st.get('reason')})" if st.get("state") != "done" else ""))
+    return 0 if st.get("state") == "done" else 1
+
+
+def _batch_tasks(spec, root, prepare: bool):
+    from .machine import Machine
+    from .plan import make_plan
+    from .runner import campaign_dir, tasks_for
+
+    version = Machine.from_env().version()
+    cdir = campaign_dir(spec, root)
+    return cdir, *tasks_for(make_plan(spec, version), cdir, version, prepare=prepare)
+
+
+def cmd_submit(args) -> int:
+    from .batch import BatchOptions, submit, validate_options
+    from .store import campaign_lock
+
+    spec, root = _spec_and_root(args)
+    opts = validate_options(BatchOptions(
+        scheduler=args.scheduler, partition=args.partition, time=args.time,
+        ranks_per_run=args.ranks_per_run or spec.run.ranks_per_run, throttle=args.throttle, account=args.account,
+        templates=Path(args.templates).resolve() if args.templates else None))
+    if args.pretend:
+        cdir, beds, impacts = _batch_tasks(spec, root, prepare=False)
+        submit(beds, impacts, cdir, spec.name, opts, retry_failed=args.retry_failed, pretend=True)
+        return 0
+    from .runner import campaign_dir
+
+    with campaign_lock(campaign_dir(spec, root)):
+        cdir, beds, impacts = _batch_tasks(spec, root, prepare=True)
+        submit(beds, impacts, cdir, spec.name, opts, retry_failed=args.retry_failed)
+    return 0
+
+
+def cmd_cancel(args) -> int:
+    from .batch import cancel
+
+    spec, root = _spec_and_root(args)
+    cdir, beds, impacts = _batch_tasks(spec, root, prepare=False)
+    cancel([t.run_dir for t in beds + impacts if t.run_dir.is_dir()])
     return 0
 
 
@@ -243,6 +335,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p = spec_cmd("results", cmd_results, "the derived quantities, one row a run")
     p.add_argument("--csv", default=None, help="also write them to this CSV file")
+    p = spec_cmd("submit", cmd_submit, "submit what is not finished to a batch scheduler (Slurm)")
+    p.add_argument("--scheduler", default="slurm", help="slurm (submitted), pbs or lsf (scripts with --pretend)")
+    p.add_argument("--pretend", action="store_true", help="print the scripts and submit commands, submit nothing")
+    p.add_argument("--partition", default=None)
+    p.add_argument("--time", default="01:00:00", help="wall time of each array task")
+    p.add_argument("--ranks-per-run", type=int, default=None, help="MPI ranks of each run (default: the spec's)")
+    p.add_argument("--throttle", type=int, default=None, help="at most K array tasks at once (%%K)")
+    p.add_argument("--account", default=None)
+    p.add_argument("--templates", default=None, help="a folder of your own batch templates (batch/*.sh.j2)")
+    p.add_argument("--retry-failed", action="store_true", help="also resubmit failed, cancelled, killed or lost runs")
+    spec_cmd("cancel", cmd_cancel, "cancel what this campaign has queued or running")
+    p = sub.add_parser("exec-run", help="run one prepared run folder (used by batch jobs)")
+    p.add_argument("run_dir")
+    p.add_argument("--ranks", type=int, default=1)
+    p.add_argument("--job-id", default=None)
+    p.set_defaults(func=cmd_exec_run)
     return ap
 
 

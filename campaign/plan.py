@@ -8,6 +8,7 @@ most demanding of them.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import asdict, dataclass, field, replace
@@ -276,3 +277,21 @@ def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = 
             impacts[k] = PlannedImpact(all_cases[k], sc, ip)
         beds.append(PlannedBed(bp, tuple(members)))
     return Plan(spec=spec, beds=tuple(beds), impacts=tuple(impacts))
+
+
+def params_from_dict(kind: str, d: dict):
+    """Rebuild a BedParams or ImpactParams from its params.json form (lists back to tuples)."""
+    cls = BedParams if kind == "bed" else ImpactParams
+    fields = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in d:
+            continue
+        v = d[f.name]
+        if f.name == "contacts":
+            v = Contacts(**{k: tuple(x) for k, x in v.items()})
+        elif f.name == "grain_bins":
+            v = tuple(tuple(b) for b in v)
+        elif isinstance(v, list):
+            v = tuple(v)
+        fields[f.name] = v
+    return cls(**fields)

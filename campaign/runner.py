@@ -32,8 +32,8 @@ from .errors import CampaignError, ReadError, RunError, SetupError
 from .machine import Machine
 from .plan import BedParams, ImpactParams, Plan, make_plan
 from .spec import Spec
-from .store import (atomic_write, campaign_lock, effective_state, pid_alive, prepare_run_dir, read_json,
-                    read_status, run_identity, write_json, write_status)
+from .store import (atomic_write, campaign_lock, effective_state, is_done, pid_alive, prepare_run_dir, read_json,
+                    read_status, run_identity, run_lock, write_json, write_status)
 
 BED_OUTPUTS = ("bed.restart", "bed.dump")
 MIN_FREE_BYTES = 1 << 20  # less free space than this after a run: the disk is full
@@ -71,17 +71,32 @@ class Task:
     depends_on: str | None = None  # bed folder name
 
 
-def tasks_for(plan: Plan, cdir: Path, version: str) -> tuple[list[Task], list[Task]]:
-    """Prepare every run folder of a plan (params.json + decks); return (beds, impacts)."""
+def task_from_dir(run_dir: Path) -> Task:
+    """The Task of a prepared run folder (for batch jobs: campaign exec-run)."""
+    from .plan import params_from_dict
+
+    meta = read_json(Path(run_dir) / "params.json")
+    if meta is None:
+        raise ReadError(Path(run_dir) / "params.json", "missing: not a prepared run folder")
+    params = params_from_dict(meta["kind"], meta["params"])
+    if meta["kind"] == "bed":
+        return Task(Path(run_dir).name, Path(run_dir), params, "in.bed", BED_OUTPUTS)
+    return Task(Path(run_dir).name, Path(run_dir), params, "in.impact", IMPACT_OUTPUTS, depends_on=params.bed_dir)
+
+
+def tasks_for(plan: Plan, cdir: Path, version: str, prepare: bool = True) -> tuple[list[Task], list[Task]]:
+    """Prepare every run folder of a plan (params.json + decks); return (beds, impacts).
+
+    With prepare=False nothing is written (``campaign submit --pretend``)."""
     from .render import templates_digest
 
     meta = {"liggghts_version": version, "campaign": plan.spec.name, "spec": plan.spec.source,
-            "template_digest": templates_digest()}
+            "template_digest": templates_digest(), "run_options": dataclasses.asdict(plan.spec.run)}
     beds, impacts = [], []
     for b in plan.beds:
         digest, files = run_identity(b.params, version)
         name = f"bed-{digest[:12]}"
-        rd = prepare_run_dir(cdir, name, b.params, files, {**meta, "hash": digest})
+        rd = prepare_run_dir(cdir, name, b.params, files, {**meta, "hash": digest}) if prepare else cdir / name
         beds.append(Task(name, rd, b.params, "in.bed", BED_OUTPUTS))
     for imp in plan.impacts:
         digest, files = run_identity(imp.params, version)
@@ -89,7 +104,7 @@ def tasks_for(plan: Plan, cdir: Path, version: str) -> tuple[list[Task], list[Ta
         extra = {"case": {"impactor": imp.case.impactor.to_dict(), "material": imp.case.material.to_dict(),
                           "container": imp.case.container.to_dict(), "v_c": imp.case.v_c, "g_eff": imp.case.g_eff},
                  "scene": imp.scene.to_dict(), "hash": digest}
-        rd = prepare_run_dir(cdir, name, imp.params, files, {**meta, **extra})
+        rd = prepare_run_dir(cdir, name, imp.params, files, {**meta, **extra}) if prepare else cdir / name
         impacts.append(Task(name, rd, imp.params, "in.impact", IMPACT_OUTPUTS, depends_on=imp.params.bed_dir))
     return beds, impacts
 
@@ -194,7 +209,13 @@ def execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, hang
     A full disk stops the campaign (every other run would fail too): RunError.
     """
     try:
-        return _execute_run(task, machine, ranks, max_retries, hang_timeout, stop, log, provenance)
+        with run_lock(task.run_dir) as mine:
+            if not mine:
+                log(f"  skip  {task.name}: another process is running it")
+                return {"state": "running", "reason": "locked by another process"}
+            if is_done(task.run_dir):
+                return read_status(task.run_dir)
+            return _execute_run(task, machine, ranks, max_retries, hang_timeout, stop, log, provenance)
     except OSError as exc:
         if exc.errno in (errno.ENOSPC, errno.EDQUOT):
             try:

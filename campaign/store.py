@@ -173,6 +173,26 @@ def prepare_run_dir(campaign_dir: Path, name: str, params, files: dict[str, str]
     return run_dir
 
 
+@contextmanager
+def run_lock(run_dir: Path):
+    """Exclusive lock of one run folder, so no two processes (local or batch) run it at once.
+
+    Yields True when acquired, False when another process holds it.
+    """
+    fh = open(Path(run_dir) / ".run.lock", "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            yield False
+            return
+        yield True
+    finally:
+        fh.close()
+
+
 # ---------------------------------------------------------------- the campaign lock
 
 @contextmanager

@@ -34,12 +34,9 @@ def golden_files() -> dict[str, str]:
             if name.endswith(".stl"):
                 continue  # meshes are tested numerically (test_geometry.py)
             out[f"decks/impact{k}-{imp.case.impactor.id}-g{imp.case.g_eff:g}/{name}"] = text
-    try:
-        from campaign.batch import golden_scripts
-    except ImportError:
-        pass
-    else:
-        out.update(golden_scripts(plan, VERSION))
+    from campaign.batch import golden_scripts
+
+    out.update(golden_scripts(plan, VERSION))
     return out
 
 

@@ -1,0 +1,22 @@
+#!/bin/bash
+#SBATCH --job-name=golden-beds
+#SBATCH --array=0-1%4
+#SBATCH --ntasks=2
+#SBATCH --time=02:30:00
+#SBATCH --partition=debug
+#SBATCH --account=proj42
+#SBATCH --output=/runs/golden/batch/logs/%x-%A_%a.out
+#SBATCH --error=/runs/golden/batch/logs/%x-%A_%a.out
+# impact-campaign beds array of campaign golden: 2 run(s).
+# Each task runs one prepared run folder and writes only that folder.
+set -euo pipefail
+TASK=${SLURM_ARRAY_TASK_ID:?not a Slurm array task}
+RUNS=(
+  /runs/golden/bed-0
+  /runs/golden/bed-1
+)
+RUN_DIR="${RUNS[$TASK]}"
+cd "$RUN_DIR"
+exec > "$RUN_DIR/batch.out" 2> "$RUN_DIR/batch.err"
+# (override this block in your own templates/batch/*.sh.j2, e.g. "module load liggghts")
+exec /venv/bin/python -m campaign.cli exec-run "$RUN_DIR" --ranks 2 --job-id "${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}"

@@ -1,0 +1,24 @@
+#!/bin/bash
+#PBS -N golden-impacts
+#PBS -J 0-3%4
+#PBS -l select=1:ncpus=2:mpiprocs=2
+#PBS -l walltime=02:30:00
+#PBS -q debug
+#PBS -A proj42
+#PBS -j oe
+#PBS -o /runs/golden/batch/logs/
+# impact-campaign impacts array of campaign golden: 4 run(s).
+# Each task runs one prepared run folder and writes only that folder.
+set -euo pipefail
+TASK=${PBS_ARRAY_INDEX:-${PBS_ARRAYID:?not a PBS array task}}
+RUNS=(
+  /runs/golden/impact-0
+  /runs/golden/impact-1
+  /runs/golden/impact-2
+  /runs/golden/impact-3
+)
+RUN_DIR="${RUNS[$TASK]}"
+cd "$RUN_DIR"
+exec > "$RUN_DIR/batch.out" 2> "$RUN_DIR/batch.err"
+# (override this block in your own templates/batch/*.sh.j2, e.g. "module load liggghts")
+exec /venv/bin/python -m campaign.cli exec-run "$RUN_DIR" --ranks 2 --job-id "${PBS_JOBID}"
