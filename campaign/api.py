@@ -39,3 +39,20 @@ def results(spec: Spec | str | Path, runs_root: str | Path | None = None, write_
     if write_h5:
         write_hdf5(cdir, df)
     return df
+
+
+def report(spec: Spec | str | Path, runs_root: str | Path | None = None, out: str | Path | None = None) -> Path:
+    """Write the campaign's HTML report (the paper's analysis) and return its path."""
+    from .gather import load_histories
+    from .report import write_report
+    from .runner import campaign_dir
+
+    spec, root = _resolve(spec, runs_root)
+    df = results(spec, root, write_h5=True)
+    cdir = campaign_dir(spec, root)
+    histories = load_histories(cdir / "results.h5") if (cdir / "results.h5").exists() else {}
+    path = Path(out) if out else cdir / "report.html"
+    intro = (f"<p>Campaign <b>{spec.name}</b> ({spec.fidelity} level): {len(df)} finished impact(s) of "
+             f"{', '.join(i.id for i in spec.impactors)} into {spec.material.id} ({spec.container.id}). "
+             f"{spec.description}</p><p>Reference: Goldman &amp; Umbanhowar, Phys. Rev. E 77, 021308 (2008).</p>")
+    return write_report(df, histories, path, f"impact-campaign report: {spec.name}", intro)

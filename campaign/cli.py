@@ -5,6 +5,7 @@
     campaign run     SPEC [-j N]           run what is not finished yet
     campaign status  SPEC [--json]         counts by state, what failed and why, flags
     campaign results SPEC [--csv FILE]     the derived quantities, one row a run
+    campaign report  SPEC [--out FILE]     the paper's analysis: figures, fitted numbers, claims (HTML)
     campaign submit  SPEC [--pretend]      array jobs on Slurm (PBS/LSF scripts with --pretend)
     campaign cancel  SPEC                  cancel what the campaign has queued
 """
@@ -311,6 +312,15 @@ def cmd_results(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .api import report
+
+    spec, root = _spec_and_root(args)
+    path = report(spec, root, out=args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="campaign", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -335,6 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p = spec_cmd("results", cmd_results, "the derived quantities, one row a run")
     p.add_argument("--csv", default=None, help="also write them to this CSV file")
+    p = spec_cmd("report", cmd_report, "the paper's analysis of the campaign as one HTML file")
+    p.add_argument("--out", default=None, help="output file (default: runs/<name>/report.html)")
     p = spec_cmd("submit", cmd_submit, "submit what is not finished to a batch scheduler (Slurm)")
     p.add_argument("--scheduler", default="slurm", help="slurm (submitted), pbs or lsf (scripts with --pretend)")
     p.add_argument("--pretend", action="store_true", help="print the scripts and submit commands, submit nothing")

@@ -1,0 +1,163 @@
+"""Each fit recovers known parameters from synthetic data with noise; the analysis runs on real histories."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from campaign import analysis as A
+from campaign.post import derive, kinematics, read_history
+
+RNG = np.random.default_rng(42)
+
+
+def within(fit, key, true, sigmas=4.0, rel=None):
+    val, err = fit.params[key], fit.errors[key]
+    if rel is not None:
+        assert val == pytest.approx(true, rel=rel), (key, val, true)
+    else:
+        assert abs(val - true) <= sigmas * err + 1e-12, (key, val, err, true)
+
+
+def test_depth_linear_fit_recovers_fig2():
+    v = np.linspace(0.5, 5, 12)
+    d = 0.0189 * v + 0.0185 + RNG.normal(0, 0.001, v.size)
+    f = A.depth_linear_fit(v, d, R=0.0191)
+    within(f, "slope", 0.0189)
+    within(f, "d0", 0.0185)
+    assert f.n == int((d > 0.0191).sum()) and f.extra["r2"] > 0.97
+
+
+def test_power_law_fit():
+    x = np.linspace(1, 6, 10)
+    y = 0.05 * x**0.5 * np.exp(RNG.normal(0, 0.02, x.size))
+    f = A.power_law_fit(x, y)
+    within(f, "k", 0.5)
+    within(f, "A", 0.05)
+
+
+def synthetic_results(C1=0.2, C2=0.15, noise=0.02):
+    rows = []
+    for R, rho in [(0.0191, 1880.0), (0.0191, 9380.0), (0.0127, 7800.0), (0.025, 7800.0), (0.04, 7800.0)]:
+        for v in (1.5, 2.5, 3.5, 4.5):
+            ratio = rho / 1560.0
+            d = C1 * v * math.sqrt(R * ratio / 9.81) + C2 * ratio**0.59 * R**0.75
+            rows.append({"R": R, "rho_s": rho, "rho_g": 1560.0, "g_eff": 9.81, "v_c": v,
+                         "d": d * (1 + RNG.normal(0, noise))})
+    return pd.DataFrame(rows)
+
+
+def test_depth_collapse_recovers_C1_C2():
+    f = A.depth_collapse_fit(synthetic_results())
+    within(f, "C1", 0.2)
+    within(f, "C2", 0.15)
+
+
+def test_t0_plateau_and_collapse():
+    v = np.array([0.5, 1.0, 2.0, 3.0, 4.0, 5.0])
+    tc = np.where(v > 1.5, 0.07, 0.09) + RNG.normal(0, 0.001, v.size)
+    f = A.t0_plateau(v, tc)
+    within(f, "t0", 0.07)
+    assert f.n == 4
+    ratio = np.array([1.2, 2.0, 4.0, 6.0, 5.0, 5.0])
+    R = np.array([0.019, 0.019, 0.019, 0.019, 0.0127, 0.05])
+    g = np.array([9.81, 9.81, 9.81, 4.9, 9.81, 9.81])
+    t0 = 1.05 * ratio**0.25 * np.sqrt(R / g) * (1 + RNG.normal(0, 0.01, 6))
+    within(A.t0_collapse_fit(t0, ratio, R, g), "K", 1.05)
+
+
+def test_apeak_v2_and_intercept():
+    v = np.array([0.3, 0.6, 0.9, 1.2, 2.0, 3.0, 4.0, 5.0])
+    a = np.where(v > 1.5, 20.0 * v**2, 15.0 + 10.0 * v) * (1 + RNG.normal(0, 0.01, v.size))
+    f = A.apeak_fit(v, a)
+    within(f, "A", 20.0)
+    within(f, "exponent", 2.0)
+    within(f, "a0", 15.0)
+
+
+def test_force_law_recovers_mu_C_alpha():
+    mu = {1.5: 2.0, 2.5: 3.0}
+    C = {1.5: 40.0, 2.5: 60.0}
+    alpha = 800.0
+    rows = []
+    for m, R, rho in [(0.055, 0.0191, 1880.0), (0.146, 0.0191, 5030.0), (0.272, 0.0191, 9380.0), (0.287, 0.0198, 8800.0)]:
+        for zr in (1.5, 2.5):
+            for v in np.linspace(0.2, 1.5, 6):
+                F = mu[zr] * m * 9.81 + C[zr] * R**2.5 * rho * math.sqrt(9.81) * v + alpha * R**2 * v**2
+                rows.append({"z_over_R": zr, "v": v, "F": F * (1 + RNG.normal(0, 0.005)), "m": m, "R": R,
+                             "g": 9.81, "rho_s": rho})
+    f = A.force_law_fit(rows)
+    for zr in (1.5, 2.5):
+        within(f, f"mu@{zr:g}", mu[zr])
+        within(f, f"C@{zr:g}", C[zr])
+    within(f, "alpha", alpha)
+
+
+def test_ambroso_fit_recovers_d0_d1():
+    m, g, v_c = 0.146, 9.81, 2.0
+    t = np.linspace(0, 0.2, 400)
+    a_true, z = A.ambroso_trajectory(t, v_c, m, g, 0.02, 0.06)
+    stop = int(np.argmax(a_true == 0.0)) if (a_true == 0.0).any() else len(t)
+    t, a = t[:stop], a_true[:stop] + RNG.normal(0, 2.0, stop)
+    f = A.ambroso_fit(t, a, v_c, m, g)
+    within(f, "d0", 0.02, rel=0.05)
+    within(f, "d1", 0.06, rel=0.05)
+    assert f.extra["deviation_pct"] < 10
+
+
+def test_tsimring_formula_limits_and_fit():
+    m, g, alpha, Fz = 0.01, 9.81, 0.032, 0.2
+    v = np.linspace(0.2, 6, 15)
+    t = A.tsimring_tc(v, m, g, alpha, Fz)
+    t0 = math.pi / 2 * math.sqrt(m / (alpha * (Fz / m - g)))
+    assert t[-1] < t0 and A.tsimring_tc(np.array([1e6]), m, g, alpha, Fz)[0] == pytest.approx(t0, rel=1e-5)
+    # small v_c: t_c -> m v_c / (F_z - m g), the time to stop at constant deceleration
+    assert A.tsimring_tc(np.array([1e-4]), m, g, alpha, Fz)[0] == pytest.approx(m * 1e-4 / (Fz - m * g), rel=1e-6)
+    f = A.tsimring_fit(v, t * (1 + RNG.normal(0, 0.01, v.size)), m, g)
+    within(f, "alpha", alpha)
+    within(f, "F_z", Fz)
+
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "histories"
+
+
+def real_series():
+    out = []
+    for meta_path in sorted(FIXTURE.glob("*.json")):
+        meta = json.loads(meta_path.read_text())
+        h = read_history(meta_path.with_suffix(".txt"))
+        k = kinematics(h, meta["mass"], meta["g_eff"], meta["z_surface"])
+        q = derive(h, meta["mass"], meta["g_eff"], meta["z_surface"], meta["radius"])
+        rho = meta["mass"] / (4 / 3 * math.pi * meta["radius"] ** 3)
+        out.append({**k, "m": meta["mass"], "R": meta["radius"], "g": meta["g_eff"], "rho_s": rho,
+                    "v_c": meta["v_c"], "q": q})
+    return out
+
+
+def test_analysis_on_committed_real_histories():
+    series = real_series()
+    rows = A.force_at_depths(series, [0.5, 1.0, 1.5])
+    assert rows and all(math.isfinite(r["F"]) and r["v"] > 0 for r in rows)
+    # deeper -> slower for each run
+    for s in series:
+        vs = [r["v"] for r in rows if r["v_c"] == s["v_c"]]
+        assert vs == sorted(vs, reverse=True)
+    for s in series:
+        q = s["q"]
+        sel = (s["t_a"] >= q["t_impact"]) & (s["t_a"] <= q["t_arrest"])
+        f = A.ambroso_fit(s["t_a"][sel] - q["t_impact"], A_smooth(s["a"], sel), q["v_c_measured"], s["m"], s["g"])
+        assert all(math.isfinite(v) and v > 0 for v in f.params.values())
+        assert 0 < f.extra["deviation_pct"] < 500
+    v = [s["q"]["v_c_measured"] for s in series]
+    d = [s["q"]["d"] for s in series]
+    f = A.depth_linear_fit(v, d, R=0.0191)
+    assert f.params["slope"] > 0
+
+
+def A_smooth(a, sel):
+    from campaign.post import smooth
+
+    return smooth(np.asarray(a), 10)[sel]
