@@ -56,3 +56,16 @@ def report(spec: Spec | str | Path, runs_root: str | Path | None = None, out: st
              f"{', '.join(i.id for i in spec.impactors)} into {spec.material.id} ({spec.container.id}). "
              f"{spec.description}</p><p>Reference: Goldman &amp; Umbanhowar, Phys. Rev. E 77, 021308 (2008).</p>")
     return write_report(df, histories, path, f"impact-campaign report: {spec.name}", intro)
+
+
+def impact_dirs_of(spec: Spec | str | Path, runs_root: str | Path | None = None) -> list[Path]:
+    """The done impact run folders of a spec's current plan, in sweep order."""
+    from .gather import collect
+    from .plan import make_plan
+    from .runner import campaign_dir
+
+    spec, root = _resolve(spec, runs_root)
+    plan = make_plan(spec, "any")
+    cdir = campaign_dir(spec, root)
+    df = collect(cdir, planned=[i.params.to_dict() for i in plan.impacts]) if cdir.is_dir() else pd.DataFrame()
+    return [cdir / r for r in df["run"]] if len(df) else []

@@ -6,6 +6,9 @@
     campaign status  SPEC [--json]         counts by state, what failed and why, flags
     campaign results SPEC [--csv FILE]     the derived quantities, one row a run
     campaign report  SPEC [--out FILE]     the paper's analysis: figures, fitted numbers, claims (HTML)
+    campaign show    RUN [--time t]        picture of a bed cut through the impact axis (pyvista, off screen)
+    campaign crater  RUN                   free-surface profile and crater at each snapshot
+    campaign montage SPEC                  the final state of every impact in one PNG
     campaign submit  SPEC [--pretend]      array jobs on Slurm (PBS/LSF scripts with --pretend)
     campaign cancel  SPEC                  cancel what the campaign has queued
 """
@@ -321,6 +324,49 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_show(args) -> int:
+    from .viz import show_run
+
+    info = show_run(Path(args.run), time=args.time, out=Path(args.out) if args.out else None, color_by=args.color)
+    print(f"wrote {info['out']} ({info['n_drawn']} of {info['n_grains']} grains, t = {info['snapshot'].time * 1000:.1f} ms)")
+    return 0
+
+
+def cmd_crater(args) -> int:
+    from .snapshots import crater_of_run
+    from .viz import plot_crater
+
+    run = Path(args.run)
+    profiles = crater_of_run(run, n_bins=args.bins)
+    print(f"{'t (ms)':>8s} {'depth (cm)':>10s} {'rim (cm)':>9s} {'rim r (cm)':>10s} {'volume (cm^3)':>13s}")
+    for p in profiles:
+        print(f"{p['time'] * 1000:8.1f} {p['crater_depth'] * 100:10.3f} {p['rim_height'] * 100:9.3f} "
+              f"{p['rim_radius'] * 100:10.2f} {p['crater_volume'] * 1e6:13.2f}")
+    out = Path(args.out) if args.out else run / "snapshots" / "crater.png"
+    plot_crater(profiles, out, title=run.name)
+    if args.csv:
+        import pandas as pd
+
+        rows = [{"time": p["time"], "r": r, "h": h, "surface": p["surface"]} for p in profiles
+                for r, h in zip(p["r"], p["h"])]
+        pd.DataFrame(rows).to_csv(args.csv, index=False)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_montage(args) -> int:
+    from .viz import montage
+
+    spec, root = _spec_and_root(args)
+    from .api import impact_dirs_of
+
+    dirs = impact_dirs_of(spec, root)
+    out = Path(args.out) if args.out else root / spec.name / "montage.png"
+    montage(dirs, out, color_by=args.color)
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="campaign", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -347,6 +393,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", default=None, help="also write them to this CSV file")
     p = spec_cmd("report", cmd_report, "the paper's analysis of the campaign as one HTML file")
     p.add_argument("--out", default=None, help="output file (default: runs/<name>/report.html)")
+    p = sub.add_parser("show", help="a picture of a run's bed, cut in half through the impact axis")
+    p.add_argument("run", help="a run folder (runs/<campaign>/impact-...)")
+    p.add_argument("--time", type=float, default=None, help="s after the impactor's release (default: the end)")
+    p.add_argument("--out", default=None, help="PNG (default: RUN/snapshots/show.png)")
+    p.add_argument("--color", default="speed", help="speed or displacement")
+    p.set_defaults(func=cmd_show)
+    p = sub.add_parser("crater", help="free-surface profile, crater depth, rim and volume at each snapshot")
+    p.add_argument("run")
+    p.add_argument("--bins", type=int, default=24)
+    p.add_argument("--out", default=None)
+    p.add_argument("--csv", default=None)
+    p.set_defaults(func=cmd_crater)
+    p = spec_cmd("montage", cmd_montage, "one PNG of the final state of every impact of a campaign")
+    p.add_argument("--out", default=None)
+    p.add_argument("--color", default="speed")
     p = spec_cmd("submit", cmd_submit, "submit what is not finished to a batch scheduler (Slurm)")
     p.add_argument("--scheduler", default="slurm", help="slurm (submitted), pbs or lsf (scripts with --pretend)")
     p.add_argument("--pretend", action="store_true", help="print the scripts and submit commands, submit nothing")

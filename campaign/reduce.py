@@ -44,6 +44,10 @@ def reduce_impact(run_dir: Path, params) -> dict:
     result = {"quantities": q, "checks": found, "z_surface": bed["z_surface"], "bed_bulk_density": bed["bulk_density"],
               "n_grains": bed["n_grains"]}
     write_json(run_dir / "result.json", _finite_or_none(result))
+    if (run_dir / "snapshots").is_dir():
+        from .snapshots import write_pvd
+
+        write_pvd(run_dir)
     return {"quantities": _finite_or_none(q), "flags": [c["name"] for c in found]}
 
 

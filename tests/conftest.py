@@ -10,6 +10,16 @@ REPO = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _headless_caches(tmp_path_factory):
+    """Mesa, matplotlib and VTK caches in a temporary folder; EGL for off-screen VTK."""
+    cache = tmp_path_factory.mktemp("cache")
+    for var in ("XDG_CACHE_HOME", "MPLCONFIGDIR", "MESA_SHADER_CACHE_DIR"):
+        os.environ.setdefault(var, str(cache))
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    yield
+
+
 def have_liggghts() -> bool:
     return shutil.which(os.environ.get("CAMPAIGN_LIGGGHTS", "liggghts")) is not None
 

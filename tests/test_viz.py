@@ -1,0 +1,131 @@
+"""Pictures: numbers first (points, arrays, ranges, a synthetic crater), then pixels."""
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REPO, campaign_cli, needs_liggghts
+from campaign.snapshots import crater_metrics, surface_profile
+
+
+def lattice(nx=56, nz=20, d=1.0):
+    xs = (np.arange(nx) - nx / 2 + 0.5) * d
+    X, Y, Z = np.meshgrid(xs, xs, (np.arange(nz) + 0.5) * d, indexing="ij")
+    return X.ravel(), Y.ravel(), Z.ravel(), np.full(X.size, d / 2)
+
+
+def test_crater_profile_recovers_a_known_crater():
+    x, y, z, r = lattice()
+    top = 20.0
+    # carve a spherical-cap crater of depth 5 and radius 12 at the top, and heap a one-layer rim at 13-16
+    depth, a = 5.0, 12.0
+    Rs = (a * a + depth * depth) / (2 * depth)
+    zc = top - depth + Rs
+    keep = (x**2 + y**2 + (z - zc) ** 2) > Rs**2
+    x, y, z, r = x[keep], y[keep], z[keep], r[keep]
+    ring = lambda xx, yy: (np.hypot(xx, yy) >= 13) & (np.hypot(xx, yy) < 16)
+    xs = (np.arange(56) - 28 + 0.5)
+    RX, RY = np.meshgrid(xs, xs, indexing="ij")
+    sel = ring(RX, RY)
+    x = np.concatenate([x, RX[sel]])
+    y = np.concatenate([y, RY[sel]])
+    z = np.concatenate([z, np.full(sel.sum(), top + 0.5)])
+    r = np.concatenate([r, np.full(sel.sum(), 0.5)])
+    edges = np.linspace(0, 24, 25)
+    rc, h, phi = surface_profile(x, y, z, r, edges, dz=0.05)
+    assert phi == pytest.approx(math.pi / 6, rel=0.05)
+    # far from the crater the surface is the lattice's: within a quarter grain of the top
+    level = float(np.nanmedian(h[-4:]))
+    assert abs(level - top) < 0.5
+    m = crater_metrics(rc, h, level)
+    assert m["crater_depth"] == pytest.approx(depth, abs=0.75)  # within a grain diameter's quantisation
+    assert m["rim_height"] == pytest.approx(1.0, abs=0.35)  # the one added layer
+    assert 13 <= m["rim_radius"] <= 16
+    v_cap = math.pi * depth**2 * (3 * Rs - depth) / 3
+    assert m["crater_volume"] == pytest.approx(v_cap, rel=0.25)
+
+
+def test_pyvista_is_imported_only_where_pictures_are_made():
+    code = ("import sys, campaign, campaign.cli, campaign.post, campaign.gather, campaign.report, "
+            "campaign.snapshots, campaign.runner, campaign.analysis; print('pyvista' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+@pytest.fixture(scope="module")
+def snapshot_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("snap")
+    (root / "runs").mkdir()
+    text = (REPO / "campaigns" / "tiny.toml").read_text().replace('name = "tiny"', 'name = "tinysnap"')
+    text = text.replace("v_c = [1.0, 2.0, 3.0]", "v_c = [2.0, 3.0]") + "\n[output]\nsnapshot_interval = 0.01\n"
+    spec = root / "t.toml"
+    spec.write_text(text)
+    campaign_cli("run", spec, "-j", "2", check=True)
+    runs = sorted((root / "runs" / "tinysnap").glob("impact-*"))
+    return spec, runs
+
+
+@needs_liggghts
+def test_snapshots_and_the_paraview_series(snapshot_run):
+    import pyvista as pv
+
+    from campaign.snapshots import list_snapshots, read_grains
+
+    spec, runs = snapshot_run
+    for run in runs:
+        snaps = list_snapshots(run)
+        assert len(snaps) >= 4 and snaps[0].time == 0.0
+        assert all(b.time > a.time for a, b in zip(snaps, snaps[1:]))
+        g = read_grains(snaps[-1].grains)
+        assert set(g) >= {"x", "y", "z", "r", "vx", "vy", "vz", "id", "type"}
+        assert len(g["x"]) > 500 and np.all(g["r"] > 0) and np.all(np.isfinite(g["vz"]))
+        reader = pv.get_reader(str(run / "snapshots" / "series.pvd"))
+        assert len(reader.time_values) == len(snaps)
+        for k, t in enumerate(reader.time_values):
+            reader.set_active_time_value(t)
+            block = reader.read()
+            grains = block[0]
+            assert grains.n_points == len(read_grains(snaps[k].grains)["x"])
+            assert "radius" in grains.array_names and "v" in grains.array_names
+            assert block[1].n_cells > 100  # the impactor mesh
+
+
+@needs_liggghts
+def test_show_draws_the_half_bed_and_the_impactor(snapshot_run, tmp_path):
+    from PIL import Image
+
+    from campaign.viz import show_run
+
+    spec, runs = snapshot_run
+    out = tmp_path / "show.png"
+    info = show_run(runs[0], out=out)
+    assert 0.35 * info["n_grains"] < info["n_drawn"] < 0.65 * info["n_grains"]
+    assert info["clim"][1] > 0
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape[0] >= 900 and img.std() > 20  # not blank
+    red = (abs(img[..., 0] - 214) < 40) & (img[..., 1] < 90) & (img[..., 2] < 90)
+    assert red.sum() > 2000  # the impactor (#d62728) is in the picture
+    p = campaign_cli("show", runs[0], "--time", "0.0", "--out", tmp_path / "t0.png", "--color", "displacement",
+                     check=True)
+    assert "t = 0.0 ms" in p.stdout and (tmp_path / "t0.png").stat().st_size > 10000
+
+
+@needs_liggghts
+def test_crater_cli_and_montage(snapshot_run, tmp_path):
+    from PIL import Image
+
+    spec, runs = snapshot_run
+    p = campaign_cli("crater", runs[-1], "--csv", tmp_path / "c.csv", check=True)
+    lines = [ln for ln in p.stdout.splitlines() if ln.strip() and ln.strip()[0].isdigit()]
+    assert len(lines) >= 4
+    import pandas as pd
+
+    assert set(pd.read_csv(tmp_path / "c.csv").columns) == {"time", "r", "h", "surface"}
+    out = tmp_path / "m.png"
+    campaign_cli("montage", spec, "--out", out, check=True)
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape[1] >= 1200 and img.std() > 20
