@@ -167,7 +167,10 @@ def run_naive(version: str, seconds: float, ranks: int) -> dict:
 
 # ------------------------------------------------------------------ report
 
-def errors_table(df: pd.DataFrame, reference: str = "reference") -> pd.DataFrame:
+def errors_table(df: pd.DataFrame, reference: str | None = None) -> pd.DataFrame:
+    """Relative errors against the reference level, or the finest level that has run."""
+    present = [lv for lv in LEVELS if lv in set(df.level)]
+    reference = reference or present[-1]
     ref = df[df.level == reference].set_index("case")
     out = df.copy()
     for k in QUANTITIES:
@@ -251,6 +254,7 @@ def main() -> int:
         naive_path.write_text(json.dumps(naive, indent=1))
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
     df = errors_table(pd.DataFrame(rows))
+    df["reference_level"] = [lv for lv in LEVELS if lv in set(df.level)][-1]
     df.to_csv(RESULTS / "ladder.csv", index=False)
     plot(df, naive, RESULTS / "ladder.png")
     (RESULTS / "ladder.md").write_text(summary_md(df, naive))

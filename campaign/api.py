@@ -35,10 +35,32 @@ def results(spec: Spec | str | Path, runs_root: str | Path | None = None, write_
     cdir = campaign_dir(spec, root)
     if not cdir.is_dir():
         return pd.DataFrame()
-    df = collect(cdir, planned=[i.params.to_dict() for i in plan.impacts])
+    planned = [i.params.to_dict() for i in plan.impacts]
+    if spec.run.redo_flagged:
+        planned += redo_params(spec, plan, cdir)
+    df = collect(cdir, planned=planned)
+    if not df.empty:
+        redone = {r for r in df.get("redo_of", pd.Series(dtype=str)).fillna("") if r}
+        df["superseded"] = df["run"].isin(redone)
     if write_h5:
         write_hdf5(cdir, df)
     return df
+
+
+def redo_params(spec: Spec, plan, cdir: Path) -> list[dict]:
+    """Parameters of the redos of flagged runs: found from the flagged runs on disk (any LIGGGHTS version)."""
+    from .plan import make_plan, redo_plans
+    from .store import read_json
+
+    out = []
+    versions = {(read_json(d / "params.json") or {}).get("liggghts_version") for d in cdir.glob("impact-*")}
+    for version in sorted(v for v in versions if v):
+        from .runner import flagged_impacts
+
+        vplan = make_plan(spec, version)
+        for redo in redo_plans(spec, version, vplan, flagged_impacts(vplan, cdir, version)):
+            out += [i.params.to_dict() for i in redo.impacts]
+    return out
 
 
 def report(spec: Spec | str | Path, runs_root: str | Path | None = None, out: str | Path | None = None) -> Path:

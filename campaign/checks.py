@@ -62,7 +62,7 @@ def run_checks(hist: dict, q: dict, params, bed: dict, screen: str = "") -> list
                           f"(limit {OVERLAP_LIMIT:.0%})", ov / r_min, OVERLAP_LIMIT))
     supplied = 0.5 * params.mass * params.v_c**2 + params.mass * params.g_eff * (max(max_depth, 0) + params.gap)
     ke = hist["ke_grains"]
-    rise = float(np.max(ke) - ke[0])
+    rise = float(np.max(ke))  # from rest: the settled bed's kinetic energy is negligible
     if rise > ENERGY_BLOWUP * supplied:
         out.append(_check("blow-up", True, f"grain kinetic energy rose by {rise:.3g} J, {rise / supplied:.0f}x what the "
                           f"impact supplies ({supplied:.3g} J)", rise, ENERGY_BLOWUP * supplied))

@@ -52,6 +52,7 @@ def row_of(run_dir: Path) -> dict | None:
         "bed_radius": p["bed_radius"], "wall_is_real": p["wall_is_real"],
         "timestep": st.get("effective_timestep", p["timestep"]), "wall_time": st.get("wall_time"),
         "ranks": st.get("ranks"), "flags": ",".join(c["name"] for c in res.get("checks", [])),
+        "redo_of": p.get("redo_of", ""),
     }
     q = res["quantities"]
     for k in QUANTITY_COLUMNS:
@@ -70,6 +71,7 @@ def collect(cdir: Path, planned: list[dict] | None = None) -> pd.DataFrame:
     """Rows of the done impact runs in ``cdir``; with ``planned`` (params dicts), only those,
     the most recently finished where several LIGGGHTS versions ran the same case."""
     wanted = None if planned is None else {_key(p) for p in planned}
+    # a redo differs from its original in its bed and step: the key keeps them apart
     chosen: dict[str, tuple[float, dict]] = {}
     for d in impact_dirs(cdir):
         row = row_of(d)

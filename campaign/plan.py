@@ -295,3 +295,38 @@ def params_from_dict(kind: str, d: dict):
             v = tuple(v)
         fields[f.name] = v
     return cls(**fields)
+
+
+DOMAIN_FLAGS = {"domain-wall", "domain-bottom"}
+STEP_FLAGS = {"timestep", "overlap"}
+REDO_DOMAIN_FACTOR = 1.5  # a domain-limited run is redone with wall and bottom margins 1.5x larger
+REDO_STEP_FACTOR = 0.5  # a step-limited run is redone with half the step fraction
+
+
+def redo_fidelity(fid: Fidelity, flags: set[str], wall_is_real: bool, bottom_is_real: bool) -> Fidelity | None:
+    """The level a flagged run is redone at, or None when nothing can be enlarged or refined."""
+    changes = {}
+    if flags & DOMAIN_FLAGS and not (wall_is_real and bottom_is_real):
+        changes["wall_factor"] = fid.wall_factor * REDO_DOMAIN_FACTOR
+        changes["bottom_factor"] = fid.bottom_factor * REDO_DOMAIN_FACTOR
+    if flags & STEP_FLAGS:
+        changes["dt_fraction"] = fid.dt_fraction * REDO_STEP_FACTOR
+    if not changes:
+        return None
+    return replace(fid, name=f"{fid.name}-redo", **changes)
+
+
+def redo_plans(spec: Spec, version: str, plan: Plan, flags_of: dict[int, tuple[str, set[str]]]) -> list[Plan]:
+    """Plans that redo the flagged impacts of ``plan`` ({impact index: (run name, flags)}), one per variant."""
+    fid = FIDELITY[spec.fidelity]
+    variants: dict[Fidelity, list[int]] = {}
+    for k, (name, flags) in sorted(flags_of.items()):
+        sc = plan.impacts[k].scene
+        f = redo_fidelity(fid, flags, sc.wall_is_real, sc.bottom_is_real)
+        if f is not None:
+            variants.setdefault(f, []).append(k)
+    out = []
+    for f, idx in variants.items():
+        out.append(make_plan(spec, version, case_list=[plan.impacts[k].case for k in idx], fidelity=f,
+                             redo_of={j: flags_of[k][0] for j, k in enumerate(idx)}))
+    return out

@@ -12,8 +12,11 @@ agrees with F_z/m - g up to the velocity-Verlet half steps at the interval ends.
 
 Definitions:
 
-* impact instant t_i: the lowest point crosses the free surface (interpolated);
-  v_c is -v_z there;
+* impact instant t_i: first contact, the first interval whose mean contact force
+  exceeds ``CONTACT_FORCE`` m g (t_i is the sample before it, within one output
+  interval of the contact); v_c is -v_z there.  (Coarse grains
+  stand proud of the mean free surface, so a light, slow sphere can stop before its
+  lowest point crosses it: its d is then small or negative, as measured.)
 * arrest t_a: the first zero crossing of v_z after t_i (the paper: "the object
   comes to rest, v = 0"); t_c = t_a - t_i; d = depth at t_a;
 * a(t) is smoothed over ``SMOOTH_WINDOW`` (1 ms, the 1 kHz bandwidth of the
@@ -35,6 +38,7 @@ import numpy as np
 from .errors import ReadError
 
 SMOOTH_WINDOW = 1e-3  # s
+CONTACT_FORCE = 0.05  # first contact: mean contact force above this fraction of m g
 STOP_WINDOW_SPEED = 0.25  # m/s
 HISTORY_COLUMNS = ("t", "z_low", "v_z", "F_z", "ke_grains", "dt_over_rayleigh", "dt_over_hertz", "overlap_max")
 
@@ -99,7 +103,11 @@ def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -
     a_s = smooth(a, max(1, int(round(SMOOTH_WINDOW / dt_out))))
     out = {"arrested": False, "impacted": False}
 
-    t_i, i0 = _crossing(t, depth, 0.0, 1, rising=True)
+    touching = np.nonzero(hist["F_z"] > CONTACT_FORCE * mass * g)[0]
+    touching = touching[touching >= 1]
+    i0 = int(touching[0]) if len(touching) else None
+    if i0 is not None:
+        t_i = t[i0 - 1]  # the last sample before contact: v there is the impact speed
     if i0 is None:
         return {**out, "d": math.nan, "t_c": math.nan, "a_peak": math.nan, "a_stop": math.nan,
                 "v_c_measured": math.nan, "t_impact": math.nan, "t_arrest": math.nan, "t_peak": math.nan,

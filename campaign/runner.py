@@ -374,11 +374,39 @@ def git_commit() -> str | None:
     return commit + ("+dirty" if dirty else "")
 
 
+def flagged_impacts(plan: Plan, cdir: Path, version: str) -> dict[int, tuple[str, set[str]]]:
+    """{impact index: (run name, flags)} of the plan's done impacts that a redo could improve."""
+    from .plan import DOMAIN_FLAGS, STEP_FLAGS
+
+    out = {}
+    for k, imp in enumerate(plan.impacts):
+        digest, _ = run_identity(imp.params, version)
+        name = f"impact-{digest[:12]}"
+        res = read_json(cdir / name / "result.json") if effective_state(cdir / name) == "done" else None
+        flags = {c["name"] for c in (res or {}).get("checks", [])} & (DOMAIN_FLAGS | STEP_FLAGS)
+        if flags:
+            out[k] = (name, flags)
+    return out
+
+
 def run_campaign(spec: Spec, runs_root: Path, machine: Machine, jobs: int = 1, wait_lock: bool = False,
                  log=print) -> dict:
-    """Run every run of the spec that is not done yet; report counts."""
+    """Run every run of the spec that is not done yet; with run.redo_flagged, redo the flagged ones once."""
+    from .plan import redo_plans
+
     version = machine.version()
-    return run_plan(make_plan(spec, version), version, runs_root, machine, jobs, wait_lock, log)
+    plan = make_plan(spec, version)
+    summary = run_plan(plan, version, runs_root, machine, jobs, wait_lock, log)
+    if spec.run.redo_flagged:
+        flagged = flagged_impacts(plan, campaign_dir(spec, runs_root), version)
+        for redo in redo_plans(spec, version, plan, flagged):
+            log(f"campaign {spec.name}: redoing {len(redo.impacts)} flagged run(s) with "
+                f"wall x{redo.impacts[0].scene.bed_radius / plan.impacts[0].scene.bed_radius:.2g}, dt fraction "
+                f"{redo.impacts[0].scene.dt_fraction:g} (the flagged runs are kept)")
+            more = run_plan(redo, version, runs_root, machine, jobs, wait_lock, log)
+            summary["attempted"].update(more["attempted"])
+            summary["total"] += more["total"]
+    return summary
 
 
 def run_plan(plan: Plan, version: str, runs_root: Path, machine: Machine, jobs: int = 1, wait_lock: bool = False,
