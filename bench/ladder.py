@@ -37,6 +37,7 @@ from campaign import catalog  # noqa: E402
 from campaign.logstats import run_stats  # noqa: E402
 from campaign.machine import Machine  # noqa: E402
 from campaign.plan import make_plan  # noqa: E402
+from campaign.reduce import ensure_current  # noqa: E402
 from campaign.runner import run_plan  # noqa: E402
 from campaign.scene import FIDELITY, Case, rayleigh_time  # noqa: E402
 from campaign.spec import parse_spec  # noqa: E402
@@ -80,7 +81,7 @@ def run_level(level: str, machine: Machine, version: str, jobs: int) -> list[dic
     rows = []
     for task, planned in zip(summary["impacts"], plan.impacts):
         st = read_status(task.run_dir) or {}
-        res = read_json(task.run_dir / "result.json") or {}
+        res = ensure_current(task.run_dir) or {}
         q = res.get("quantities", {})
         stats = run_stats(task.run_dir)
         share = 1.0 / len(plan.impacts)

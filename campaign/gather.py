@@ -37,8 +37,10 @@ def row_of(run_dir: Path) -> dict | None:
     st = read_status(run_dir) or {}
     if st.get("state") != "done":
         return None
+    from .reduce import ensure_current
+
     meta = read_json(run_dir / "params.json")
-    res = read_json(run_dir / "result.json")
+    res = ensure_current(run_dir)
     if meta is None or res is None:
         raise ReadError(run_dir, "a done run without params.json or result.json")
     case, p = meta.get("case", {}), meta["params"]

@@ -17,6 +17,10 @@ from .errors import ReadError
 from .post import derive, read_history
 from .store import atomic_write, read_json, write_json
 
+# Version of the derived-quantity definitions (post.py, checks.py).  A done run's result.json
+# written by an older version is re-derived from its (unchanged) history when it is read.
+POST_VERSION = 2
+
 
 def reduce_bed(run_dir: Path, params) -> dict:
     d_max = max(d for d, _ in params.grain_bins)
@@ -42,7 +46,7 @@ def reduce_impact(run_dir: Path, params) -> dict:
     if fatal:
         raise ValueError("blow-up: " + "; ".join(c["detail"] for c in fatal))
     result = {"quantities": q, "checks": found, "z_surface": bed["z_surface"], "bed_bulk_density": bed["bulk_density"],
-              "n_grains": bed["n_grains"]}
+              "n_grains": bed["n_grains"], "post_version": POST_VERSION}
     write_json(run_dir / "result.json", _finite_or_none(result))
     if (run_dir / "snapshots").is_dir():
         from .snapshots import write_pvd
@@ -65,3 +69,22 @@ def reduce_run(task, params) -> dict:
     if params.kind == "bed":
         return reduce_bed(task.run_dir, params)
     return reduce_impact(task.run_dir, params)
+
+
+def ensure_current(run_dir: Path) -> dict | None:
+    """The result.json of a done impact, re-derived first if an older postprocessor wrote it."""
+    from .plan import params_from_dict
+    from .store import read_status
+
+    run_dir = Path(run_dir)
+    res = read_json(run_dir / "result.json")
+    if res is None or res.get("post_version") == POST_VERSION:
+        return res
+    if (read_status(run_dir) or {}).get("state") != "done":
+        return res
+    meta = read_json(run_dir / "params.json")
+    try:
+        reduce_impact(run_dir, params_from_dict("impact", meta["params"]))
+    except (ReadError, ValueError):
+        return res  # keep what was there; the run stays as it was
+    return read_json(run_dir / "result.json")

@@ -71,6 +71,14 @@ def test_tiny_campaign_end_to_end_through_the_cli(tiny_spec):
     df2 = campaign.results(tiny_spec)
     assert sorted(df2["v_c"]) == [1.0, 2.0, 3.0]
     assert time.time() - t0 < 60
+    # a result written by an older postprocessor is re-derived from the unchanged history when read
+    res_path = next((runs / "tiny").glob("impact-*/result.json"))
+    res = json.loads(res_path.read_text())
+    d_true = res["quantities"]["d"]
+    res["quantities"]["d"], res["post_version"] = 999.0, 1
+    res_path.write_text(json.dumps(res))
+    df3 = campaign.results(tiny_spec)
+    assert 999.0 not in set(df3["d"]) and json.loads(res_path.read_text())["quantities"]["d"] == d_true
 
 
 def _wait_for(predicate, timeout):
