@@ -71,6 +71,8 @@ case "${1:-env}" in
     .venv/bin/campaign run campaigns/demo.toml -j 2
     .venv/bin/campaign status campaigns/demo.toml
     .venv/bin/campaign results campaigns/demo.toml --csv runs/demo/results.csv
+    .venv/bin/campaign report campaigns/demo.toml
+    .venv/bin/campaign montage campaigns/demo.toml
     ;;
   test)
     setup "${TEST_PACKAGES[@]}"
