@@ -19,6 +19,7 @@ Writes bench/results/ladder.csv, ladder.png and ladder.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import subprocess
@@ -49,8 +50,14 @@ QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
 LEVELS = ("tiny", "draft", "standard", "fine", "reference")
 
 
+# The ladder was measured with the glass beads as first catalogued (sliding friction 0.3, rolling
+# friction 0.05), before their calibration to the 23 degree angle of repose (bench/repose.py).
+# Pinning them keeps the ladder's runs (and their hashes) one consistent set.
+GLASS_LADDER = dataclasses.replace(catalog.MATERIALS["glass-beads"], friction=0.3, rolling_friction=0.05)
+
+
 def reference_cases() -> list[Case]:
-    mat, cont = catalog.MATERIALS["glass-beads"], catalog.CONTAINERS["pvc-bucket"]
+    mat, cont = GLASS_LADDER, catalog.CONTAINERS["pvc-bucket"]
     out = [Case(catalog.IMPACTORS["bronze-sphere-1.9"], mat, cont, v, 9.81) for v in (1.0, 3.0, 5.0)]
     out += [Case(catalog.IMPACTORS[f"nylon-sphere-1.9-rho{r}"], mat, cont, 3.0, 9.81) for r in ("1.88", "9.38")]
     return out
@@ -61,6 +68,10 @@ def case_label(c: Case) -> str:
 
 
 def level_spec(level: str, max_retries: int = 2):
+    return dataclasses.replace(_level_spec(level, max_retries), material=GLASS_LADDER)
+
+
+def _level_spec(level: str, max_retries: int):
     return parse_spec({
         "name": f"bench-ladder-{level}", "fidelity": level if level in FIDELITY else "reference",
         "bed": {"material": "glass-beads", "container": "pvc-bucket", "seed": 11},

@@ -68,6 +68,10 @@ def _finite_or_none(obj):
 def reduce_run(task, params) -> dict:
     if params.kind == "bed":
         return reduce_bed(task.run_dir, params)
+    if params.kind == "pile":
+        from .pile import reduce_pile
+
+        return reduce_pile(task.run_dir, params)
     return reduce_impact(task.run_dir, params)
 
 

@@ -131,3 +131,8 @@ def render_impact(params) -> dict[str, str]:
     files = {"in.impact": render_template("impact.in.j2", {"p": ctx})}
     files["impactor.stl"] = impactor_stl(params.shape, params.radius, params.height, params.mesh_level)
     return files
+
+
+def render_pile(params) -> dict[str, str]:
+    """The pile deck of a PileParams (angle of repose and bulk density): {'in.pile': text}."""
+    return {"in.pile": render_template("pile.in.j2", {"p": _context(params)})}

@@ -46,9 +46,9 @@ def run_hash(kind: str, params: dict, files: dict[str, str], liggghts_version: s
 
 
 def render_files(params) -> dict[str, str]:
-    from .render import render_bed, render_impact
+    from .render import render_bed, render_impact, render_pile
 
-    return render_bed(params) if params.kind == "bed" else render_impact(params)
+    return {"bed": render_bed, "impact": render_impact, "pile": render_pile}[params.kind](params)
 
 
 def run_identity(params, liggghts_version: str) -> tuple[str, dict[str, str]]:
