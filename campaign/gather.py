@@ -25,7 +25,8 @@ from .errors import ReadError
 from .post import kinematics, read_history
 from .store import read_json, read_status
 
-QUANTITY_COLUMNS = ("d", "t_c", "a_peak", "a_stop", "v_c_measured", "t_peak", "d_over_R", "max_depth", "final_depth")
+QUANTITY_COLUMNS = ("d", "t_c", "a_peak", "a_stop", "v_c_measured", "t_peak", "d_over_R", "max_depth", "final_depth",
+                    "overshoot_depth", "overshoot_duration", "rebound_speed", "rebound_height")
 
 
 def impact_dirs(cdir: Path) -> list[Path]:

@@ -60,18 +60,18 @@ class PileParams:
         return asdict(self)
 
 
-def pile_params(mat: Material, seed: int = 1) -> PileParams:
+def pile_params(mat: Material, seed: int = 1, cylinder_d: float = CYLINDER_D) -> PileParams:
     cg = D_MEAN / mat.d_mean
     bins = grain_bins(mat, cg, 3)
     d_mean = sum(d * f for d, f in bins)
     d_max = max(d for d, _ in bins)
     d_min = min(d for d, _ in bins)
     rho_p = mat.particle_density
-    Rc = CYLINDER_D * d_mean
+    Rc = cylinder_d * d_mean
     H = COLUMN_ASPECT * Rc
     mass = mat.bulk_density * math.pi * Rc**2 * H
     ins_r = Rc - 0.5 * d_max
-    column = mass / (rho_p * 0.3 * math.pi * ins_r**2)
+    column = mass / (rho_p * 0.2 * math.pi * ins_r**2)  # a loose 20 % insertion: a narrow cylinder fills
     dt = float(f"{0.25 * rayleigh_time(d_min / 2, rho_p, mat.youngs_modulus, mat.poisson):.2e}")
     check = max(1, int(round(0.01 / dt)))
     fall = math.sqrt(2 * column / G_EARTH)

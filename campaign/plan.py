@@ -252,6 +252,8 @@ def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = 
         return run_dir_name(p, liggghts_version)
 
     fid = fidelity or FIDELITY[spec.fidelity]
+    if spec.full_width:
+        fid = replace(fid, wall_factor=1e6)  # the container's own wall, whatever the level
     all_cases = list(case_list) if case_list is not None else cases(spec)
     scenes = [size_scene(c, fid) for c in all_cases]
     groups: dict[tuple, list[int]] = {}

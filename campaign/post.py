@@ -22,6 +22,7 @@ Definitions:
 * a(t) is smoothed over ``SMOOTH_WINDOW`` (1 ms, the 1 kHz bandwidth of the
   paper's ADXL150 accelerometer) before peaks are read;
 * a_peak: the maximum of smoothed a between t_i and t_a;
+* the overshoot after arrest (see ``overshoot``): its depth and duration, the rebound;
 * a_stop: the size of the drop of a as the impactor comes to rest, i.e. the
   plateau of a just before arrest: the median of smoothed a while
   -min(0.25 m/s, 0.3 v_c) < v_z < 0 (the paper: "at very low velocities
@@ -110,6 +111,8 @@ def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -
         t_i = t[i0 - 1]  # the last sample before contact: v there is the impact speed
     if i0 is None:
         return {**out, "d": math.nan, "t_c": math.nan, "a_peak": math.nan, "a_stop": math.nan,
+                "overshoot_depth": math.nan, "overshoot_duration": math.nan, "rebound_speed": math.nan,
+                "rebound_height": math.nan, "overshoot_window": math.nan,
                 "v_c_measured": math.nan, "t_impact": math.nan, "t_arrest": math.nan, "t_peak": math.nan,
                 "max_depth": float(depth.max()), "final_depth": float(depth[-1])}
     out["impacted"] = True
@@ -135,6 +138,8 @@ def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -
         sel = (t_mid >= t_i) & (t_mid <= t_a) & (v_mid > -vw) & (v_mid < 0)
         if sel.sum() >= 2:
             a_stop = float(np.median(a_s[sel]))
+    out.update(overshoot(t, depth, v, t_mid, a_s, t_a if out["arrested"] else math.nan,
+                         float(t_a - t_i) if out["arrested"] else math.nan))
     out.update({
         "d": d, "t_c": float(t_a - t_i) if out["arrested"] else math.nan,
         "a_peak": a_peak, "t_peak": t_peak, "a_stop": a_stop,
@@ -143,6 +148,36 @@ def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -
         "d_over_R": d / radius,
     })
     return out
+
+
+def overshoot(t, depth, v, t_mid, a_s, t_a: float, t_c: float) -> dict:
+    """The end of the collision (the paper's Fig. 14): after arrest, the acceleration overshoots below
+    zero and the impactor moves back up.  Over a window of max(0.5 t_c, 10 ms) after arrest (what the
+    history holds of it): the overshoot's depth (-min a, m/s^2), its duration (the first stretch of
+    a < 0), the peak upward speed and the rebound height (the rise of the lowest point)."""
+    nan = {"overshoot_depth": math.nan, "overshoot_duration": math.nan, "rebound_speed": math.nan,
+           "rebound_height": math.nan, "overshoot_window": math.nan}
+    if not math.isfinite(t_a):
+        return nan
+    w_end = min(float(t[-1]), t_a + max(0.5 * t_c, 0.010))
+    win = (t_mid > t_a) & (t_mid <= w_end)
+    pos = (t > t_a) & (t <= w_end)
+    if win.sum() < 3 or pos.sum() < 2:
+        return nan
+    a_w, t_w = a_s[win], t_mid[win]
+    neg = np.nonzero(a_w < 0)[0]
+    if len(neg):
+        start = neg[0]
+        stop = start
+        while stop + 1 < len(a_w) and a_w[stop + 1] < 0:
+            stop += 1
+        duration = float(t_w[stop] - t_w[start]) + float(np.median(np.diff(t_w))) if len(t_w) > 1 else 0.0
+    else:
+        duration = 0.0
+    d_a = float(np.interp(t_a, t, depth))
+    return {"overshoot_depth": float(max(0.0, -a_w.min())), "overshoot_duration": duration,
+            "rebound_speed": float(max(0.0, v[pos].max())), "rebound_height": float(max(0.0, d_a - depth[pos].min())),
+            "overshoot_window": float(w_end - t_a)}
 
 
 def finite_quantities(q: dict) -> bool:

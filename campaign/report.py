@@ -259,9 +259,89 @@ def build(df: pd.DataFrame, histories: dict, title: str, intro: str = "") -> Rep
 
     # ---- histories: a(t) with the Ambroso fits (Figs. 10, 12), end of collision (Fig. 14)
     series = series_for(df, histories)
-    _profiles(rep, series, plt)
+    _disk(rep, df, plt)
+    _overshoot(rep, df, series, plt)
+    _profiles(rep, series[:12], plt)
     _force_law(rep, series, plt)
     return rep
+
+
+def _disk(rep: Report, df: pd.DataFrame, plt):
+    disks = df[df["shape"] == "disk"]
+    for gname in dict.fromkeys(disks["group"]):
+        sub = disks[disks.group == gname].sort_values("v_c")
+        ok = sub[np.isfinite(sub.t_c)]
+        if len(ok) < 3:
+            continue
+        m, g = float(ok.m.iloc[0]), float(ok.g_eff.iloc[0])
+        try:
+            f = A.tsimring_fit(ok.v_c, ok.t_c, m, g)
+        except (ValueError, RuntimeError):
+            continue
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(ok.v_c, 1000 * ok.t_c, "o", label="simulation")
+        vv = np.linspace(0.01, ok.v_c.max() * 1.1, 60)
+        ax.plot(vv, 1000 * A.tsimring_tc(vv, m, g, f["alpha"], f["F_z"]), "-", label="Tsimring-Volfson fit")
+        ax.set_xlabel("v_c (m/s)")
+        ax.set_ylabel("t_c (ms)")
+        ax.legend()
+        rep.figure(f"Disk collision time (Fig. 6): {gname}", fig,
+                   "t_c = m/sqrt(alpha (F_z - m g)) atan(v_c sqrt(alpha/(F_z - m g))) fitted for alpha and F_z "
+                   "(the paper prints the denominator without its square root).")
+        rep.number(f"{gname}: alpha (Tsimring-Volfson fit of t_c)", f.text("alpha") + " kg/m", "disk_alpha")
+        rep.number(f"{gname}: F_z", f.text("F_z") + " N", "disk_Fz")
+        rep.number(f"{gname}: t_0 = (pi/2) m / sqrt(alpha (F_z - m g))", _fmt(f.extra["t0"], "s"))
+        hi = ok[ok.v_c > 1.5]
+        lo = ok[ok.v_c == ok.v_c.min()]
+        if len(hi) >= 2:
+            t0 = float(hi.t_c.mean())
+            spread = float(hi.t_c.std() / t0)
+            ratio = float(lo.t_c.iloc[0] / t0)
+            rep.claim(f"{gname}: a disk's t_c rises from near zero at low v_c and levels off above ~1.5 m/s",
+                      "t_c -> 0 as v_c -> 0, plateau above 1.5 m/s (Fig. 6), the opposite of a sphere",
+                      f"t_c({lo.v_c.iloc[0]:g} m/s) = {100 * ratio:.0f} % of the plateau; spread above 1.5 m/s "
+                      f"{100 * spread:.0f} %", "yes" if ratio < 0.6 and spread < 0.15 else "no")
+
+
+def _overshoot(rep: Report, df: pd.DataFrame, series: list[dict], plt):
+    if "rebound_speed" not in df or df["rebound_speed"].isna().all():
+        return
+    spheres = df[(df["shape"] == "sphere") & np.isfinite(df["rebound_speed"])]
+    if len(spheres):
+        frac = float((spheres.rebound_speed > 1e-3).mean())
+        rep.claim("after a_stop the acceleration overshoots below zero and the sphere moves back up",
+                  "overshoot, velocity reversal, rebound (Fig. 14)",
+                  f"velocity reversal in {100 * frac:.0f} % of {len(spheres)} runs; overshoot "
+                  f"{spheres.overshoot_depth.median():.3g} m/s^2 for {1000 * spheres.overshoot_duration.median():.1f} ms, "
+                  f"rebound {1e6 * spheres.rebound_height.median():.0f} um (medians)", "yes" if frac >= 0.8 else "no")
+        same_R = spheres.groupby(spheres.R.round(4))
+        for R, sub in same_R:
+            per = sub.groupby("rho_s")["overshoot_duration"].mean()
+            if len(per) >= 3:
+                from scipy.stats import spearmanr
+
+                rho = float(spearmanr(per.index, per.values).statistic)
+                rep.claim(f"the overshoot is shorter for denser spheres (R = {100 * R:.2f} cm)", "decreases (Fig. 15(c), oscillationvary)",
+                          f"Spearman rho(duration, rho_s) = {rho:.2f} over {len(per)} densities", "yes" if rho < -0.5 else "no")
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for s in series[:8]:
+        q = s["row"]
+        if not math.isfinite(q.get("t_c", math.nan)):
+            continue
+        t_arr = float(q["t_c"])
+        tt = np.asarray(s["t_a"])
+        n_s = max(1, int(round(1e-3 / max(np.median(np.diff(s["t"])), 1e-9))))
+        a_s = smooth(np.asarray(s["a"]), n_s)
+        t0 = tt[np.nonzero(np.asarray(s["depth"]) > 0)[0][0]] if (np.asarray(s["depth"]) > 0).any() else 0.0
+        rel = tt - t0 - t_arr
+        sel = (rel > -0.02) & (rel < 0.015)
+        ax.plot(1000 * rel[sel], a_s[sel] / 9.81, lw=1, label=f"{q['impactor']} {q['v_c']:g} m/s")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.axvline(0, color="k", lw=0.6, ls=":")
+    ax.set_xlabel("t - t_arrest (ms)")
+    ax.set_ylabel("a / g")
+    ax.legend(fontsize=6)
+    rep.figure("The end of the collision (Fig. 14)", fig, "The acceleration after arrest: a_stop, the drop, the overshoot.")
 
 
 def _scalings(rep: Report, df: pd.DataFrame, per: dict, plt):
@@ -402,7 +482,7 @@ def _force_law(rep: Report, series: list[dict], plt):
     ax.set_xlabel("v at depth z (m/s)")
     ax.set_ylabel("F_d / R^2 (N/m^2)")
     ax.legend(fontsize=7)
-    rep.figure("Drag force at fixed depths against velocity (Figs. 15-16)", fig, "")
+    rep.figure("Drag force at fixed depths against velocity (Figs. 16-17: forcelawchangedensity, forcelawchangeradii)", fig, "")
     used = [zr for zr in depths if sum(r["z_over_R"] == zr for r in rows) >= 2]
     rows = [r for r in rows if r["z_over_R"] in used]
     try:
@@ -412,12 +492,12 @@ def _force_law(rep: Report, series: list[dict], plt):
     rep.number("alpha' of F_d = mu(z) m g + C(z) R^(5/2) rho_s sqrt(g) v + alpha' R^2 v^2", f.text("alpha") + " kg/m^3",
                paper_text="constant, not published")
     for zr in used:
-        rep.number(f"mu(z = {zr:g} R)", f.text(f"mu@{zr:g}"), paper_text="Fig. 17(c), bronze")
-        rep.number(f"C(z = {zr:g} R)", f.text(f"C@{zr:g}"), paper_text="Fig. 17(b), bronze")
+        rep.number(f"mu(z = {zr:g} R)", f.text(f"mu@{zr:g}"), paper_text="Fig. 18(c) (coefficients), bronze")
+        rep.number(f"C(z = {zr:g} R)", f.text(f"C@{zr:g}"), paper_text="Fig. 18(b) (coefficients), bronze")
     deep = [zr for zr in used if zr >= 1.5]
     if deep:
         mus = [f.params[f"mu@{zr:g}"] for zr in deep]
-        rep.claim("deep in the bed the drag has a velocity-independent offset mu(z) m g > 0", "mu > 0, saturating (Fig. 17)",
+        rep.claim("deep in the bed the drag has a velocity-independent offset mu(z) m g > 0", "mu > 0, saturating (Fig. 18)",
                   "mu = " + ", ".join(f"{m:.2f}" for m in mus), "yes" if all(m > 0 for m in mus) else "no")
 
 

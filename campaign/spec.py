@@ -39,7 +39,7 @@ NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output"}
 OUTPUT_KEYS = {"snapshot_interval"}
-BED_KEYS = {"material", "container", "seed"}
+BED_KEYS = {"material", "container", "seed", "full_width"}
 SWEEP_KEYS = {"impactor", "v_c", "g_eff"}
 RUN_KEYS = {"ranks_per_run", "max_retries", "hang_timeout", "redo_flagged"}
 
@@ -67,6 +67,7 @@ class Spec:
     g_eff: tuple[float, ...]
     run: RunOptions = field(default_factory=RunOptions)
     snapshot_interval: float = 0.0  # s between VTK snapshots of impacts (0: none)
+    full_width: bool = False  # the bed fills the container's real width (the real wall), whatever the level
     description: str = ""
     source: str = ""  # the file it came from, for messages
 
@@ -249,6 +250,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
     material = _entry("bed.material", bed["material"], catalog.MATERIALS, _inline_material, src)
     container = _entry("bed.container", bed["container"], catalog.CONTAINERS, _inline_container, src)
     seed = _number("bed.seed", bed.get("seed", 1), 0, 2**31 - 1, src, lo_open=False, integer=True)
+    full_width = _bool("bed.full_width", bed.get("full_width", False), src)
 
     sweep = _table("sweep", data["sweep"], src)
     _keys("sweep", sweep, SWEEP_KEYS, src, required=("impactor", "v_c"))
@@ -281,7 +283,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
     if isinstance(snap, bool) or snap != 0:
         snap = _number("output.snapshot_interval", snap, 1e-5, 1.0, src)
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seed=seed,
-                impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap),
+                impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap), full_width=full_width,
                 description=description, source=source)
 
 

@@ -125,3 +125,33 @@ def test_real_histories_give_finite_quantities_growing_with_speed():
     rows.sort()
     assert len(rows) >= 2
     assert all(b[1] > a[1] for a, b in zip(rows, rows[1:]))
+
+
+def test_overshoot_after_arrest():
+    import math
+
+    from campaign.post import overshoot
+
+    # after arrest at t = 0.05 s: a dips to -30 m/s^2 for 4 ms, the impactor rises by 0.2 mm at up to 0.05 m/s
+    t = np.arange(0, 0.08, 1e-4)
+    a = np.where(t < 0.05, 40.0, np.where(t < 0.054, -30.0, 0.0))
+    v = np.where(t < 0.05, -(0.05 - t) * 40.0, np.where(t < 0.054, 0.05 * np.sin(np.pi * (t - 0.05) / 0.004), 0.0))
+    depth = 0.06 - np.where(t > 0.05, np.clip((t - 0.05) / 0.004, 0, 1) * 2e-4, 0.0)
+    o = overshoot(t, depth, v, t, a, 0.05, 0.05)
+    assert o["overshoot_depth"] == pytest.approx(30.0)
+    assert o["overshoot_duration"] == pytest.approx(0.004, abs=2e-4)
+    assert o["rebound_height"] == pytest.approx(2e-4, rel=0.02)
+    assert o["rebound_speed"] == pytest.approx(0.05, rel=0.02)
+    assert math.isnan(overshoot(t, depth, v, t, a, math.nan, math.nan)["overshoot_depth"])
+
+
+def test_overshoot_of_real_histories_is_measured():
+    import json
+    import math
+
+    for meta_path in sorted(FIXTURE.glob("*.json")):
+        meta = json.loads(meta_path.read_text())
+        q = derive(read_history(meta_path.with_suffix(".txt")), meta["mass"], meta["g_eff"], meta["z_surface"],
+                   meta["radius"])
+        for k in ("overshoot_depth", "overshoot_duration", "rebound_speed", "rebound_height"):
+            assert math.isfinite(q[k]) and q[k] >= 0, (meta_path.name, k, q[k])
