@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .spec import Spec, load_spec
@@ -91,3 +92,77 @@ def impact_dirs_of(spec: Spec | str | Path, runs_root: str | Path | None = None)
     cdir = campaign_dir(spec, root)
     df = collect(cdir, planned=[i.params.to_dict() for i in plan.impacts]) if cdir.is_dir() else pd.DataFrame()
     return [cdir / r for r in df["run"]] if len(df) else []
+
+
+def calibrate_model(spec: Spec | str | Path, model: str, runs_root=None, exclude_v=(), exclude_impactors=()) -> dict:
+    """Fit a reduced-order model's constants to a finished campaign; store them with provenance."""
+    import json
+    import time
+
+    from . import models as M
+    from .errors import CampaignError, SpecError
+    from .runner import campaign_dir, git_commit
+    from .store import write_json
+
+    if model not in M.MODELS:
+        raise SpecError("--model", model, "allowed: " + ", ".join(M.MODELS))
+    spec, root = _resolve(spec, runs_root)
+    df = results(spec, root, write_h5=True)
+    if not df.empty:
+        df = df[df.arrested & np.isfinite(df.d) & np.isfinite(df.t_c)]
+        df = df[~df.v_c.isin(list(exclude_v)) & ~df.impactor.isin(list(exclude_impactors))]
+    if len(df) < 2:
+        raise CampaignError(f"campaign {spec.name}: {len(df)} finished, arrested impacts to calibrate on; need 2 or more")
+    start = None
+    if model == "empirical":
+        from . import analysis as A
+        from .gather import load_histories
+        from .report import series_for
+
+        cdir = campaign_dir(spec, root)
+        rows = A.force_at_depths(series_for(df, load_histories(cdir / "results.h5")), [0.5, 1.0, 1.5, 2.0, 2.5])
+        depths = sorted({r["z_over_R"] for r in rows})
+        rows = [r for r in rows if sum(x["z_over_R"] == r["z_over_R"] for x in rows) >= 2]
+        start = M.empirical_start(A.force_law_fit(rows)) if rows else None
+    cs = M.Cases.from_frame(df)
+    fit = M.calibrate(model, cs, {k: df[k].to_numpy() for k in ("d", "t_c")}, start=start)
+    fit.update({"campaign": spec.name, "runs": list(df.run), "spec": spec.source, "git_commit": git_commit(),
+                "created": time.strftime("%Y-%m-%d %H:%M:%S"), "excluded_v_c": list(exclude_v),
+                "excluded_impactors": list(exclude_impactors)})
+    out = campaign_dir(spec, root) / "models" / f"{model}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, fit)
+    fit["path"] = str(out)
+    return fit
+
+
+def predict_model(spec: Spec | str | Path, model: str, calibration: str | Path | None = None, runs_root=None) -> pd.DataFrame:
+    """The model's d, t_c, a_peak, a_stop for every case of a spec, beside the DEM's where it exists."""
+    import json
+
+    from . import models as M
+    from .errors import ReadError
+    from .plan import cases
+    from .runner import campaign_dir
+
+    spec, root = _resolve(spec, runs_root)
+    path = Path(calibration) if calibration else campaign_dir(spec, root) / "models" / f"{model}.json"
+    if not path.exists():
+        raise ReadError(path, f"no calibration of {model}: run `campaign calibrate SPEC --model {model}` first")
+    cal = json.loads(path.read_text())
+    cl = cases(spec)
+    frame = pd.DataFrame({"impactor": [c.impactor.id for c in cl], "v_c": [c.v_c for c in cl],
+                          "g_eff": [c.g_eff for c in cl], "m": [c.impactor.mass for c in cl],
+                          "R": [c.impactor.radius for c in cl], "rho_s": [c.impactor.density for c in cl],
+                          "rho_g": [c.material.bulk_density for c in cl]})
+    q = M.predict(cal["model"], cal["constants"], M.Cases.from_frame(frame))
+    for k, v in q.items():
+        frame[f"{k}_model"] = v
+    dem = results(spec, root, write_h5=False)
+    if not dem.empty:
+        frame = frame.merge(dem[["impactor", "v_c", "g_eff", "d", "t_c", "a_peak", "a_stop"]],
+                            on=["impactor", "v_c", "g_eff"], how="left")
+        for k in ("d", "t_c", "a_peak", "a_stop"):
+            frame[f"{k}_rel_error"] = (frame[f"{k}_model"] - frame[k]) / frame[k].abs()
+    frame["calibration"] = str(path)
+    return frame.drop(columns=["m", "R", "rho_s", "rho_g"])

@@ -9,6 +9,8 @@
     campaign show    RUN [--time t]        picture of a bed cut through the impact axis (pyvista, off screen)
     campaign crater  RUN                   free-surface profile and crater at each snapshot
     campaign montage SPEC                  the final state of every impact in one PNG
+    campaign calibrate SPEC --model M      fit a reduced-order model to a finished campaign
+    campaign predict SPEC --model M        the model's answers for every case, beside the DEM's
     campaign submit  SPEC [--pretend]      array jobs on Slurm (PBS/LSF scripts with --pretend)
     campaign cancel  SPEC                  cancel what the campaign has queued
 """
@@ -367,6 +369,36 @@ def cmd_montage(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from .api import calibrate_model
+
+    fit = calibrate_model(args.spec, args.model, args.runs, exclude_v=args.exclude_v or (),
+                          exclude_impactors=args.exclude_impactor or ())
+    def show(v):
+        return "[" + ", ".join(f"{x:.4g}" for x in v) + "]" if isinstance(v, list) else f"{v:.4g}"
+
+    consts = ", ".join(f"{k} = {show(v)}" for k, v in fit["constants"].items())
+    print(f"{fit['model']} calibrated on {fit['n']} runs of {fit['campaign']} ({', '.join(fit['fit_on'])}): {consts}")
+    print(f"rms relative error {100 * fit['rms_relative_error']:.1f} %; stored in {fit['path']}")
+    return 0
+
+
+def cmd_predict(args) -> int:
+    from .api import predict_model
+
+    df = predict_model(args.spec, args.model, args.calibration, args.runs)
+    cols = [c for c in ("impactor", "v_c", "g_eff", "d_model", "d", "d_rel_error", "t_c_model", "t_c", "t_c_rel_error",
+                        "a_peak_model", "a_peak", "a_stop_model", "a_stop") if c in df]
+    import pandas as pd
+
+    with pd.option_context("display.width", 220, "display.max_columns", 20):
+        print(df[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+        print(f"wrote {args.csv}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="campaign", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -408,6 +440,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = spec_cmd("montage", cmd_montage, "one PNG of the final state of every impact of a campaign")
     p.add_argument("--out", default=None)
     p.add_argument("--color", default="speed")
+    p = spec_cmd("calibrate", cmd_calibrate, "fit a reduced-order model to a finished DEM campaign")
+    p.add_argument("--model", required=True, help="tsimring, ambroso, katsuragi or empirical")
+    p.add_argument("--exclude-v", type=float, action="append", help="hold out this v_c (repeatable)")
+    p.add_argument("--exclude-impactor", action="append", help="hold out this impactor id (repeatable)")
+    p = spec_cmd("predict", cmd_predict, "a model's derived quantities for every case of a spec, no LIGGGHTS")
+    p.add_argument("--model", required=True)
+    p.add_argument("--calibration", default=None, help="a calibration file (default: runs/<name>/models/<model>.json)")
+    p.add_argument("--csv", default=None)
     p = spec_cmd("submit", cmd_submit, "submit what is not finished to a batch scheduler (Slurm)")
     p.add_argument("--scheduler", default="slurm", help="slurm (submitted), pbs or lsf (scripts with --pretend)")
     p.add_argument("--pretend", action="store_true", help="print the scripts and submit commands, submit nothing")

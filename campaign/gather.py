@@ -41,9 +41,11 @@ def row_of(run_dir: Path) -> dict | None:
     from .reduce import ensure_current
 
     meta = read_json(run_dir / "params.json")
+    if meta is None:
+        return None  # not a folder this tool prepared
     res = ensure_current(run_dir)
-    if meta is None or res is None:
-        raise ReadError(run_dir, "a done run without params.json or result.json")
+    if res is None:
+        raise ReadError(run_dir, "a done run without result.json")
     case, p = meta.get("case", {}), meta["params"]
     imp = case.get("impactor", {})
     mat = case.get("material", {})
@@ -80,7 +82,7 @@ def collect(cdir: Path, planned: list[dict] | None = None) -> pd.DataFrame:
         row = row_of(d)
         if row is None:
             continue
-        key = _key(read_json(d / "params.json")["params"])
+        key = _key((read_json(d / "params.json") or {}).get("params", {}))
         if wanted is not None and key not in wanted:
             continue
         finished = (read_status(d) or {}).get("finished") or 0.0

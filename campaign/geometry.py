@@ -60,6 +60,19 @@ def disk_mesh(radius: float, height: float, segments: int) -> tuple[np.ndarray, 
     return verts, np.array(faces, int)
 
 
+def tube_mesh(radius: float, z_lo: float, z_hi: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """An open cylinder (side wall only), axis z, normals pointing inward (the grains are inside)."""
+    ang = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
+    ring = np.stack([radius * np.cos(ang), radius * np.sin(ang)], axis=1)
+    verts = np.vstack([np.column_stack([ring, np.full(segments, z_lo)]), np.column_stack([ring, np.full(segments, z_hi)])])
+    faces = []
+    for k in range(segments):
+        n = (k + 1) % segments
+        faces.append((k, segments + n, n))
+        faces.append((k, segments + k, segments + n))
+    return verts, np.array(faces, int)
+
+
 def stl_text(name: str, verts: np.ndarray, faces: np.ndarray) -> str:
     lines = [f"solid {name}"]
     for a, b, c in faces:

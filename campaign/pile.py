@@ -29,6 +29,7 @@ D_MEAN = 4.0e-3  # m, model grain size of the pile
 CYLINDER_D = 8.0  # cylinder radius in mean grain diameters
 COLUMN_ASPECT = 2.0  # column height / cylinder radius
 FLOOR_FRICTION, FLOOR_ROLLING = 1.0, 0.5  # a rough floor: the pile's base does not slide
+LIFT_SPEED = 0.05  # m/s: slow enough that the column drains quasi-statically
 
 
 @dataclass(frozen=True)
@@ -51,8 +52,10 @@ class PileParams:
     check_every: int
     min_settle_steps: int
     max_settle_steps: int
-    min_collapse_steps: int
+    min_collapse_steps: int  # the lift: until the tube's lower edge clears the column
     max_collapse_steps: int
+    lift_speed: float  # m/s
+    tube_top: float  # m
 
     kind = "pile"
 
@@ -86,14 +89,15 @@ def pile_params(mat: Material, seed: int = 1, cylinder_d: float = CYLINDER_D) ->
     )
     return PileParams(
         material=mat.id, seeds=primes_for(seed), grain_bins=bins, grain_density=rho_p,
-        box=(-spread, spread, -spread, spread, 0.0, column + 0.5 * d_max + 2 * d_max),
+        box=(-spread, spread, -spread, spread, 0.0, column + 2 * d_max + 1.3 * H),  # room to lift the tube
         cylinder_radius=Rc, insert_radius=ins_r, insert_zlo=0.5 * d_max, insert_zhi=0.5 * d_max + column,
         mass_in_region=mass, timestep=dt, skin=0.5 * d_mean, g=G_EARTH, contacts=contacts,
         settle_ke=1e-4 * m_grain * G_EARTH * d_mean, check_every=check,
         min_settle_steps=int(math.ceil(1.5 * fall / dt / check)) * check,
         max_settle_steps=int(math.ceil(6 * fall / dt / check)) * check,
-        min_collapse_steps=int(math.ceil(0.3 / dt / check)) * check,
-        max_collapse_steps=int(math.ceil(3.0 / dt / check)) * check,
+        min_collapse_steps=int(math.ceil((H * 1.2 / LIFT_SPEED) / dt / check)) * check,
+        max_collapse_steps=int(math.ceil((H * 1.2 / LIFT_SPEED + 2.0) / dt / check)) * check,
+        lift_speed=LIFT_SPEED, tube_top=column + 2 * d_max,
     )
 
 

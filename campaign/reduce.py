@@ -87,6 +87,8 @@ def ensure_current(run_dir: Path) -> dict | None:
     if (read_status(run_dir) or {}).get("state") != "done":
         return res
     meta = read_json(run_dir / "params.json")
+    if meta is None:
+        return res
     try:
         reduce_impact(run_dir, params_from_dict("impact", meta["params"]))
     except (ReadError, ValueError):

@@ -134,5 +134,8 @@ def render_impact(params) -> dict[str, str]:
 
 
 def render_pile(params) -> dict[str, str]:
-    """The pile deck of a PileParams (angle of repose and bulk density): {'in.pile': text}."""
-    return {"in.pile": render_template("pile.in.j2", {"p": _context(params)})}
+    """The pile deck of a PileParams (angle of repose and bulk density): {'in.pile': text, 'tube.stl': text}."""
+    from .geometry import stl_text, tube_mesh
+
+    return {"in.pile": render_template("pile.in.j2", {"p": _context(params)}),
+            "tube.stl": stl_text("tube", *tube_mesh(params.cylinder_radius, 0.0, params.tube_top, 48))}
