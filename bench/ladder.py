@@ -198,8 +198,10 @@ def plot(df: pd.DataFrame, naive: dict | None, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    levels = [lv for lv in LEVELS if lv in set(df.level)]
+    levels = [lv for lv in dict.fromkeys(df.level) if str(lv).startswith("model:")] + [lv for lv in LEVELS if lv in set(df.level)]
     colors = dict(zip(LEVELS, ["#999999", "#1f77b4", "#2ca02c", "#ff7f0e", "#d62728"]))
+    for k, lv in enumerate(lv for lv in levels if lv.startswith("model:")):
+        colors[lv] = ["#8c564b", "#e377c2", "#17becf", "#bcbd22"][k % 4]
     for lv in levels:
         sub = df[df.level == lv]
         for ax, k in zip(axes, ("d", "t_c")):
@@ -211,7 +213,7 @@ def plot(df: pd.DataFrame, naive: dict | None, path: Path) -> None:
         if naive and naive.get("core_s_per_case_extrapolated") == naive.get("core_s_per_case_extrapolated"):
             ax.axvline(naive["core_s_per_case_extrapolated"], color="purple", lw=1.2, ls=":",
                        label="naive deck (extrapolated)")
-        ax.set_xlabel("core-seconds per case (bed shared among the 5 cases)")
+        ax.set_xlabel("core-seconds per case (bed shared among the 5 cases; models: one case)")
         ax.set_ylabel(f"relative error of {k} vs reference (%)")
         ax.set_title(f"{k}: speed against error")
     axes[0].legend(fontsize=8)
@@ -223,10 +225,18 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
     lines = ["| level | grains | core-s per case (median) | particle-steps/s per core (impact) | "
              "median err d | max err d | median err t_c | max err t_c | median err a_peak | median err a_stop | "
              "speed-up over naive |", "|" + "---|" * 11]
-    for lv in [lv for lv in LEVELS if lv in set(df.level)]:
+    model_levels = [lv for lv in dict.fromkeys(df.level) if str(lv).startswith("model:")]
+    for lv in model_levels + [lv for lv in LEVELS if lv in set(df.level)]:
         sub = df[df.level == lv]
         cs = float(sub["core_s"].median())
         speed = (naive["core_s_per_case_extrapolated"] / cs) if naive and cs else math.nan
+        if lv in model_levels:
+            lines.append(
+                f"| {lv} (held out) | - | {cs:.2g} ({1e6 * sub['time_per_case_vectorised_s'].median():.0f} us vectorised) | - | "
+                f"{100 * sub['err_d'].median():.1f} % | {100 * sub['err_d'].max():.1f} % | "
+                f"{100 * sub['err_t_c'].median():.1f} % | {100 * sub['err_t_c'].max():.1f} % | "
+                f"{100 * sub['err_a_peak'].median():.1f} % | {100 * sub['err_a_stop'].median():.1f} % | {speed:.2g}x |")
+            continue
         lines.append(
             f"| {lv} | {int(sub['grains'].median())} | {cs:.0f} | {sub['impact_particle_steps_per_s'].median():.3g} | "
             f"{100 * sub['err_d'].median():.1f} % | {100 * sub['err_d'].max():.1f} % | "
@@ -267,6 +277,11 @@ def main() -> int:
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
     df = errors_table(pd.DataFrame(rows))
     df["reference_level"] = [lv for lv in LEVELS if lv in set(df.level)][-1]
+    models_csv = RESULTS / "models.csv"
+    if models_csv.exists():  # the cheapest rung (bench/models_ladder.py): held-out cases, same reference
+        mdf = pd.read_csv(models_csv)
+        if set(mdf.reference_level) == set(df.reference_level):
+            df = pd.concat([mdf, df], ignore_index=True)
     df.to_csv(RESULTS / "ladder.csv", index=False)
     plot(df, naive, RESULTS / "ladder.png")
     (RESULTS / "ladder.md").write_text(summary_md(df, naive))
