@@ -147,20 +147,20 @@ def predict(model: str, c: dict, cs: Cases, dt: float = 5e-5) -> dict[str, np.nd
 
 # ------------------------------------------------------------------ calibration
 
-def _pack(model: str, c: dict) -> tuple[np.ndarray, callable]:
+def _pack(model: str, c: dict):
+    """(x0, unpack(x) -> constants): the fitted variables are logarithms of the constants; for the
+    empirical law, of three multipliers of its tables (mu(z), C(z)) and of alpha', the tables' shape
+    coming from the force-law fit (campaign.analysis.force_law_fit)."""
     if model == "empirical":
-        names = [f"mu{k}" for k in range(len(c["mu"]))] + [f"C{k}" for k in range(len(c["C"]))] + ["alpha"]
-        x0 = np.array(list(c["mu"]) + list(c["C"]) + [c["alpha"]], float)
-
         def unpack(x):
-            n = len(c["mu"])
-            return {"depths": [float(v) for v in c["depths"]], "mu": [float(v) for v in x[:n]],
-                    "C": [float(v) for v in x[n:2 * n]], "alpha": float(x[-1])}
+            s_mu, s_C, alpha = (math.exp(v) for v in x)
+            return {"depths": [float(v) for v in c["depths"]], "mu": [float(s_mu * v) for v in c["mu"]],
+                    "C": [float(s_C * v) for v in c["C"]], "alpha": float(alpha)}
 
-        return x0, unpack, names, np.full(len(x0), -np.inf)
+        return np.array([0.0, 0.0, math.log(max(c["alpha"], 1e-6))]), unpack
     names = list(c)
     x0 = np.log(np.array([c[k] for k in names], float))
-    return x0, (lambda x: {k: float(math.exp(v)) for k, v in zip(names, x)}), names, None
+    return x0, (lambda x: {k: float(math.exp(v)) for k, v in zip(names, x)})
 
 
 def calibrate(model: str, cs: Cases, target: dict[str, np.ndarray], start: dict | None = None,
@@ -169,7 +169,7 @@ def calibrate(model: str, cs: Cases, target: dict[str, np.ndarray], start: dict 
     from scipy import optimize
 
     c0 = dict(start or DEFAULTS[model])
-    x0, unpack, names, _ = _pack(model, c0)
+    x0, unpack = _pack(model, c0)
     keys = [k for k in fit_on if k in target]
 
     def res(x):
@@ -190,7 +190,9 @@ def calibrate(model: str, cs: Cases, target: dict[str, np.ndarray], start: dict 
 
 
 def empirical_start(force_fit) -> dict:
-    """Starting constants of the empirical law from campaign.analysis.force_law_fit."""
+    """Starting constants of the empirical law from campaign.analysis.force_law_fit (negative
+    coefficients, an artefact of fitting noisy data, are clipped to zero)."""
     depths = force_fit.extra["depths_over_R"]
-    return {"depths": list(depths), "mu": [force_fit.params[f"mu@{z:g}"] for z in depths],
-            "C": [force_fit.params[f"C@{z:g}"] for z in depths], "alpha": force_fit.params["alpha"]}
+    return {"depths": [float(z) for z in depths], "mu": [max(0.0, force_fit.params[f"mu@{z:g}"]) for z in depths],
+            "C": [max(0.0, force_fit.params[f"C@{z:g}"]) for z in depths],
+            "alpha": max(1.0, force_fit.params["alpha"])}
