@@ -243,6 +243,17 @@ def central_deviation(a_meas, a_model, fraction: float = 0.70) -> float:
     return float(100.0 * np.mean(np.abs(m - p)) / scale) if scale > 0 else math.nan
 
 
+def _log_param_errors(sol) -> list[float]:
+    """Standard errors of least-squares parameters (here logarithms: relative errors of the constants)."""
+    dof = max(1, len(sol.fun) - len(sol.x))
+    s2 = float(np.sum(sol.fun**2) / dof)
+    try:
+        cov = np.linalg.inv(sol.jac.T @ sol.jac) * s2
+    except np.linalg.LinAlgError:
+        return [math.nan] * len(sol.x)
+    return [float(v) for v in np.sqrt(np.clip(np.diag(cov), 0, None))]
+
+
 def ambroso_fit(t, a, v_c, m, g, d0_guess=0.02, d1_guess=0.05) -> Fit:
     """Fit d0, d1 of the Ambroso model to one a(t) (t from impact to arrest), and its deviation."""
     t, a = np.asarray(t, float), np.asarray(a, float)
@@ -253,14 +264,8 @@ def ambroso_fit(t, a, v_c, m, g, d0_guess=0.02, d1_guess=0.05) -> Fit:
 
     sol = optimize.least_squares(res, [math.log(d0_guess), math.log(d1_guess)], method="lm", x_scale=1.0)
     d0, d1 = math.exp(sol.x[0]), math.exp(sol.x[1])
-    dof = max(1, len(a) - 2)
-    s2 = float(np.sum(sol.fun**2) / dof)
-    try:
-        cov = np.linalg.inv(sol.jac.T @ sol.jac) * s2
-        e = np.sqrt(np.clip(np.diag(cov), 0, None))
-        errs = {"d0": d0 * float(e[0]), "d1": d1 * float(e[1])}
-    except np.linalg.LinAlgError:
-        errs = {"d0": math.nan, "d1": math.nan}
+    e = _log_param_errors(sol)
+    errs = {"d0": d0 * e[0], "d1": d1 * e[1]}
     model, _ = ambroso_trajectory(t, v_c, m, g, d0, d1)
     return Fit({"d0": d0, "d1": d1}, errs, len(a), sol.fun, {"deviation_pct": central_deviation(a, model),
                                                               "model": model})
@@ -289,13 +294,7 @@ def tsimring_fit(v_c, t_c, m, g, alpha_guess=0.05, Fz_factor_guess=2.0) -> Fit:
 
     sol = optimize.least_squares(res, [math.log(alpha_guess), math.log((Fz_factor_guess - 1) * m * g)], method="lm")
     alpha, K = math.exp(sol.x[0]), math.exp(sol.x[1])
-    dof = max(1, len(t) - 2)
-    s2 = float(np.sum(sol.fun**2) / dof)
-    try:
-        cov = np.linalg.inv(sol.jac.T @ sol.jac) * s2
-        e = np.sqrt(np.clip(np.diag(cov), 0, None))
-        errs = {"alpha": alpha * float(e[0]), "F_z": K * float(e[1])}
-    except np.linalg.LinAlgError:
-        errs = {"alpha": math.nan, "F_z": math.nan}
+    e = _log_param_errors(sol)
+    errs = {"alpha": alpha * e[0], "F_z": K * e[1]}
     t0 = math.pi / 2 * m / math.sqrt(alpha * K)
     return Fit({"alpha": alpha, "F_z": K + m * g}, errs, len(t), sol.fun, {"t0": t0})
