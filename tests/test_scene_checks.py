@@ -50,11 +50,11 @@ def flags(res):
     return {c["name"]: c for c in res.get("checks", [])}
 
 
-def test_tiny_runs_trip_overlap_and_wall_checks_shown_by_status(tiny):
+def test_tiny_runs_trip_the_overlap_check_shown_by_status(tiny):
     found = set()
     for t in tiny["impacts"]:
         found |= set(flags(json.loads((t.run_dir / "result.json").read_text())))
-    assert {"overlap", "domain-wall"} <= found
+    assert "overlap" in found
     text = campaign_cli("status", tiny["spec"], check=True).stdout
     assert "flagged" in text and "overlap: grain-impactor overlap" in text
 
@@ -125,18 +125,20 @@ def test_hard_cases_run_stably(case, tmp_path):
     assert "blow-up" not in names and "energy-rise" not in names
 
 
-def test_a_shallow_real_fill_trips_the_bottom_check(tmp_path):
+def test_a_shallow_narrow_real_container_trips_the_bottom_and_wall_checks(tmp_path):
     (tmp_path / "runs").mkdir()
     spec = tmp_path / "shallow.toml"
     spec.write_text('name = "shallow"\nfidelity = "tiny"\n[bed]\nmaterial = "glass-beads"\n'
-                    'container = {diameter = 0.285, height = 0.38, fill_depth = 0.04}\nseed = 3\n'
-                    '[sweep]\nimpactor = ["steel-sphere-2.5"]\nv_c = [5.0]\n')
+                    'container = {diameter = 0.045, height = 0.38, fill_depth = 0.02}\nseed = 3\n'
+                    '[sweep]\nimpactor = ["steel-sphere-1.3"]\nv_c = [5.0]\n')
     campaign_cli("run", spec, check=True)
     rep = json.loads(campaign_cli("status", spec, "--json", check=True).stdout)
     run = [r for r in rep["runs"] if r["kind"] == "impact"][0]
     assert run["state"] == "done"
-    assert "domain-bottom" in {c["name"] for c in run["checks"]}
-    assert "domain-bottom" in campaign_cli("status", spec, check=True).stdout
+    names = {c["name"] for c in run["checks"]}
+    assert {"domain-bottom", "domain-wall"} <= names, names
+    text = campaign_cli("status", spec, check=True).stdout
+    assert "domain-bottom" in text and "(the container's real wall)" in text
 
 
 def test_redo_flagged_keeps_both_attempts(tmp_path):
