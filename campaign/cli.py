@@ -169,8 +169,15 @@ def status_report(spec, root):
     version, _ = _version_or_unknown(Machine.from_env())
     plan = make_plan(spec, version)
     cdir = campaign_dir(spec, root)
+    plans = [plan]
+    if spec.run.redo_flagged:
+        from .plan import redo_plans
+        from .runner import flagged_impacts
+
+        plans += redo_plans(spec, version, plan, flagged_impacts(plan, cdir, version))
     runs = []
-    for kind, items in (("bed", [b.params for b in plan.beds]), ("impact", [i.params for i in plan.impacts])):
+    items_of = {"bed": [b.params for pl in plans for b in pl.beds], "impact": [i.params for pl in plans for i in pl.impacts]}
+    for kind, items in items_of.items():
         for p in items:
             digest, _ = run_identity(p, version)
             name = f"{kind}-{digest[:12]}"
@@ -180,7 +187,8 @@ def status_report(spec, root):
                          "reason": st.get("reason"), "detail": st.get("detail"), "lines": st.get("lines") or [],
                          "attempts": len(st.get("attempts") or []),
                          "checks": (res or {}).get("checks", []),
-                         "label": (f"{p.impactor} v_c {p.v_c:g} g {p.g_eff:g}" if kind == "impact" else "bed")})
+                         "label": (f"{p.impactor} v_c {p.v_c:g} g {p.g_eff:g}" + (" (redo)" if p.redo_of else "")
+                                   if kind == "impact" else "bed")})
     submitted = [r["dir"] for r in runs if r["state"] != "done" and (r["dir"] / "batch.json").exists()]
     if submitted:
         from .batch import reconcile

@@ -156,3 +156,5 @@ def test_redo_flagged_keeps_both_attempts(tmp_path):
     redo = df[df.redo_of != ""].iloc[0]
     assert redo.redo_of == orig.run and bool(orig.superseded) and not bool(redo.superseded)
     assert redo.bed_radius > orig.bed_radius or redo.timestep < orig.timestep
+    st = json.loads(campaign_cli("status", spec, "--json", check=True).stdout)
+    assert st["counts"].get("done") == 4 and any("(redo)" in r["label"] for r in st["runs"])
