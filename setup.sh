@@ -11,7 +11,8 @@ set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$HERE"
 
-APT_PACKAGES=(liggghts openmpi-bin procps git)
+APT_PACKAGES=(liggghts openmpi-bin procps git libegl1 libegl-mesa0 libgl1-mesa-dri libgl1)
+# (the last four: Mesa EGL, so that pyvista renders off screen with no display)
 # the tests also start a real single-node Slurm (tests/slurm/cluster.sh)
 TEST_PACKAGES=(slurm-wlm munge libpmix-dev)
 
