@@ -52,7 +52,7 @@ install_python() {
   [ -x .venv/bin/python ] || { say "creating .venv"; python3 -m venv .venv; }
   say "installing the package and its dependencies into .venv"
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-  .venv/bin/python -m pip install -q -e ".[test]"
+  .venv/bin/python -m pip install -q -e ".[test]" > .venv/pip.log 2>&1 || { cat .venv/pip.log >&2; exit 1; }
   echo "$want" > "$stamp"
 }
 
