@@ -141,15 +141,24 @@ def run_naive(version: str, seconds: float, ranks: int) -> dict:
     machine = Machine.from_env()
     cmd = machine.command("in.bed", ranks)
     t0 = time.time()
+    finished = False
     with open(folder / "stdout.txt", "wb") as out:
         proc = subprocess.Popen(cmd, cwd=folder, stdout=out, stderr=subprocess.STDOUT)
-        try:
-            proc.wait(timeout=seconds)
-            finished = True
-        except subprocess.TimeoutExpired:
+        # the budget counts from the end of the insertion (700k grains take minutes to insert)
+        t_inserted = None
+        while proc.poll() is None:
+            time.sleep(2)
+            if t_inserted is None and b"CAMPAIGN inserted" in (folder / "stdout.txt").read_bytes():
+                t_inserted = time.time()
+            if t_inserted is not None and time.time() - t_inserted > seconds:
+                break
+            if time.time() - t0 > 4 * seconds + 3600:
+                break
+        if proc.poll() is None:
             proc.kill()
-            proc.wait()
-            finished = False
+        else:
+            finished = True
+        proc.wait()
     wall = time.time() - t0
     text = (folder / "stdout.txt").read_text(errors="replace")
     # throughput of the settling run: thermo lines (step atoms ke cpu) after the insertion
