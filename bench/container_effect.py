@@ -39,7 +39,7 @@ def main() -> int:
         f = slope_above(df)
         fits[tag] = f
         d5 = df[df.v_c == df.v_c.max()].d.iloc[0]
-        flags = ",".join(sorted({x for fl in df.flags for x in str(fl).split(",") if x and x != "nan"}))
+        flags = ",".join(sorted({x for fl in df["flags"] for x in str(fl).split(",") if x and x != "nan"}))
         lines.append(f"| {tag} | {f.text('slope')} | {100 * d5:.2f} | {flags or '-'} |")
     ratio = fits["28cm"]["slope"] / fits["14.6cm"]["slope"]
     err = ratio * np.hypot(fits["28cm"].errors["slope"] / fits["28cm"]["slope"],

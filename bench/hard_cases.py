@@ -37,7 +37,7 @@ def main() -> int:
             r = df.iloc[0]
             fmt = lambda x, s=1.0: f"{x * s:.3g}" if isinstance(x, float) and math.isfinite(x) else "-"
             row = (f"| {spec.stem} | {imp['state']} | {wall:.1f} | {int(r.n_grains)} | {fmt(r.d, 100)} | {fmt(r.t_c, 1000)} | "
-                   f"{fmt(r.a_peak)} | {fmt(r.a_stop)} | {r.flags or '-'} |")
+                   f"{fmt(r.a_peak)} | {fmt(r.a_stop)} | {r['flags'] or '-'} |")
         else:
             row = f"| {spec.stem} | {imp['state']} ({imp.get('reason')}) | {wall:.1f} | - | - | - | - | - | - |"
         print(row, flush=True)

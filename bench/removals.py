@@ -146,7 +146,7 @@ def main() -> int:
              "|---|---|---|---|---|---|---|---|---|"]
     for _, r in df.iterrows():
         lines.append(f"| {r.case} | {r.variant.split('-', 1)[1]} | {r.core_s:.0f} | x{r.cost_ratio:.2f} | "
-                     + " | ".join(f"{100 * r[f'change_{k}']:+.1f} %" for k in QUANT) + f" | {r.flags} |")
+                     + " | ".join(f"{100 * r[f'change_{k}']:+.1f} %" for k in QUANT) + f" | {r['flags']} |")
     lines.append(f"\nBed sharing (ladder, draft): the bed cost {bed_cost:.0f} core-s, its five impacts {imp_cost:.0f} "
                  f"core-s; a bed per impact would cost {5 * bed_cost + imp_cost:.0f} core-s instead of "
                  f"{bed_cost + imp_cost:.0f} (x{(5 * bed_cost + imp_cost) / (bed_cost + imp_cost):.2f}).")
