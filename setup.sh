@@ -78,7 +78,8 @@ case "${1:-env}" in
   test)
     setup "${TEST_PACKAGES[@]}"
     shift || true
-    exec .venv/bin/python -m pytest -q tests "$@"
+    # everything a test needs is installed above, so a skipped test is a failure here
+    CAMPAIGN_NO_SKIP=1 exec .venv/bin/python -m pytest -q tests "$@"
     ;;
   *)
     echo "usage: ./setup.sh [env|demo|test]" >&2

@@ -20,6 +20,22 @@ def _headless_caches(tmp_path_factory):
     yield
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under ``./setup.sh test`` (CAMPAIGN_NO_SKIP=1) a skipped test is a failure: the set-up
+    installs and starts everything a test needs, so a skip there means something is missing.
+    The one exception is a limit of the machine itself that no set-up can lift (a container
+    without the right to mount a tmpfs): such skips say so with the prefix "environment:"."""
+    outcome = yield
+    report = outcome.get_result()
+    if os.environ.get("CAMPAIGN_NO_SKIP") == "1" and report.skipped:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        if reason.startswith("Skipped: environment:") or reason.startswith("environment:"):
+            return
+        report.outcome = "failed"
+        report.longrepr = f"skipped under CAMPAIGN_NO_SKIP=1 (./setup.sh test): {reason}"
+
+
 def have_liggghts() -> bool:
     return shutil.which(os.environ.get("CAMPAIGN_LIGGGHTS", "liggghts")) is not None
 
