@@ -52,7 +52,9 @@ class Machine:
         """The banner of the binary, e.g. 'LIGGGHTS-PUBLIC 3.8.0, compiled 2022-01-26-19:42:32'."""
         exe = self.binary()
         try:
-            out = subprocess.run([exe, "-h"], capture_output=True, text=True, timeout=60).stdout
+            # "-log none": LIGGGHTS would otherwise leave a log.liggghts in the current folder
+            out = subprocess.run([exe, "-log", "none", "-h"], capture_output=True, text=True, timeout=60,
+                                 stdin=subprocess.DEVNULL).stdout
         except (OSError, subprocess.SubprocessError) as exc:
             raise SetupError(f"cannot run {exe} -h: {exc}") from None
         for line in out.splitlines():

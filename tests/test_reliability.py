@@ -193,3 +193,12 @@ def test_a_second_run_of_an_active_campaign_is_refused_or_waits(tiny_spec):
     first.wait(60)
     assert first.returncode == 0
     assert "nothing to do" in w.stdout
+
+
+@needs_liggghts
+def test_reading_the_version_leaves_nothing_in_the_current_folder(tmp_path, monkeypatch):
+    from campaign.machine import Machine
+
+    monkeypatch.chdir(tmp_path)
+    assert Machine().version().startswith("LIGGGHTS-PUBLIC 3.8")
+    assert list(tmp_path.iterdir()) == []
