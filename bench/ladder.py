@@ -251,6 +251,24 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
             f"{100 * sub['err_d'].median():.1f} % | {100 * sub['err_d'].max():.1f} % | "
             f"{100 * sub['err_t_c'].median():.1f} % | {100 * sub['err_t_c'].max():.1f} % | "
             f"{100 * sub['err_a_peak'].median():.1f} % | {100 * sub['err_a_stop'].median():.1f} % | {speed:.0f}x |")
+    dem = [lv for lv in LEVELS if lv in set(df.level)]
+    if dem:
+        ref = dem[-1]
+        lines.append(f"\nErrors are against the finest level run here: {ref} "
+                     f"({int(df[df.level == ref]['grains'].median())} grains).")
+        for stat in ("median", "max"):
+            meets = [lv for lv in model_levels + dem[:-1]
+                     if getattr(df[df.level == lv]["err_d"], stat)() <= 0.05
+                     and getattr(df[df.level == lv]["err_t_c"], stat)() <= 0.05]
+            if meets:
+                lv = min(meets, key=lambda lv: float(df[df.level == lv]["core_s"].median()))
+                cs = float(df[df.level == lv]["core_s"].median())
+                speed = (f", {naive['core_s_per_case_extrapolated'] / cs:.3g}x faster than the naive deck"
+                         if naive and naive.get("core_s_per_case_extrapolated") == naive.get("core_s_per_case_extrapolated") else "")
+                lines.append(f"Cheapest level within 5 % of {ref} in d and t_c ({stat} over the cases): {lv}, "
+                             f"{cs:.3g} core-s per case{speed}.")
+            else:
+                lines.append(f"No cheaper level is within 5 % of {ref} in d and t_c ({stat} over the cases).")
     if naive:
         lines.append(f"\nNaive deck: {naive['grains']} grains in the full PVC bucket, dt {naive['timestep']:.2e} s, "
                      f"0.5 s per impact; measured {naive['steps_done']} settling steps in {naive['wall_measured_s']:.0f} s "
