@@ -17,8 +17,13 @@ Definitions:
   interval of the contact); v_c is -v_z there.  (Coarse grains
   stand proud of the mean free surface, so a light, slow sphere can stop before its
   lowest point crosses it: its d is then small or negative, as measured.)
-* arrest t_a: the first zero crossing of v_z after t_i (the paper: "the object
-  comes to rest, v = 0"); t_c = t_a - t_i; d = depth at t_a;
+* arrest t_a: the first time after t_i that the impactor's downward speed falls to
+  ``rest_speed(v_c)`` = min(``REST_SPEED``, ``REST_FRACTION`` v_c) (5 mm/s, or 1 % of v_c for
+  slow impacts), the paper's "the object comes to rest, v = 0" read at the resolution of a
+  speed integrated from its accelerometer; t_c = t_a - t_i; d = depth at t_a.  A sphere reaches
+  rest through the a_stop plateau (~10 m/s^2), so the threshold moves its t_a by ~0.5 ms
+  from the zero crossing; a disk can creep on at ~1 mm/s for tens of ms after it has
+  stopped (its slowly yielding bed), which is rest, not collision;
 * a(t) is smoothed over ``SMOOTH_WINDOW`` (1 ms, the 1 kHz bandwidth of the
   paper's ADXL150 accelerometer) before peaks are read;
 * a_peak: the maximum of smoothed a between t_i and t_a;
@@ -41,6 +46,8 @@ from .errors import ReadError
 SMOOTH_WINDOW = 1e-3  # s
 CONTACT_FORCE = 0.05  # first contact: mean contact force above this fraction of m g
 STOP_WINDOW_SPEED = 0.25  # m/s
+REST_SPEED = 5e-3  # m/s: below this downward speed the impactor is at rest ...
+REST_FRACTION = 0.01  # ... or below this fraction of v_c, whichever is smaller
 HISTORY_COLUMNS = ("t", "z_low", "v_z", "F_z", "ke_grains", "dt_over_rayleigh", "dt_over_hertz", "overlap_max")
 
 
@@ -85,6 +92,11 @@ def _crossing(t, y, level, start, rising):
     return math.nan, None
 
 
+def rest_speed(v_c: float) -> float:
+    """The downward speed below which an impactor that hit at v_c counts as arrested."""
+    return min(REST_SPEED, REST_FRACTION * abs(v_c))
+
+
 def kinematics(hist: dict, mass: float, g: float, z_surface: float) -> dict[str, np.ndarray]:
     """Series: t, depth, v, and a (with its time base t_a at interval midpoints)."""
     t, z, v, F = hist["t"], hist["z_low"], hist["v_z"], hist["F_z"]
@@ -117,7 +129,7 @@ def derive(hist: dict, mass: float, g: float, z_surface: float, radius: float) -
                 "max_depth": float(depth.max()), "final_depth": float(depth[-1])}
     out["impacted"] = True
     v_c = -float(np.interp(t_i, t, v))
-    t_a, ia = _crossing(t, v, 0.0, i0, rising=True)
+    t_a, ia = _crossing(t, v, -rest_speed(v_c), i0, rising=True)
     if ia is None:
         ia = len(t) - 1
         d = float(depth[i0:].max())

@@ -19,7 +19,7 @@ from .store import atomic_write, read_json, write_json
 
 # Version of the derived-quantity definitions (post.py, checks.py).  A done run's result.json
 # written by an older version is re-derived from its (unchanged) history when it is read.
-POST_VERSION = 3
+POST_VERSION = 4
 
 
 def reduce_bed(run_dir: Path, params) -> dict:

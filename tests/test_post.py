@@ -155,3 +155,24 @@ def test_overshoot_of_real_histories_is_measured():
                    meta["radius"])
         for k in ("overshoot_depth", "overshoot_duration", "rebound_speed", "rebound_height"):
             assert math.isfinite(q[k]) and q[k] >= 0, (meta_path.name, k, q[k])
+
+
+def test_a_slow_creep_after_stopping_is_rest_not_collision():
+    """A disk decelerates to a few mm/s, then creeps at 1 mm/s for 60 ms (a slowly yielding bed):
+    arrest is where its speed falls below rest_speed(v_c), not the end of the creep."""
+    from campaign.post import REST_SPEED, rest_speed
+
+    v_c, a0, creep = 2.0, 100.0, -1e-3
+    h = synthetic(v_c, a0, t_end=0.1)
+    t, v, z = h["t"], h["v_z"].copy(), h["z_low"].copy()
+    stop = np.nonzero((t > 0.01) & (v == 0))[0][0]
+    v[stop:] = creep
+    for k in range(stop, len(t)):
+        z[k] = z[k - 1] + creep * (t[k] - t[k - 1])
+    v[-1] = 0.0  # and only at the very end a true zero
+    h.update(v_z=v, z_low=z)
+    q = derive(h, M, G, ZS, R)
+    assert rest_speed(v_c) == REST_SPEED and rest_speed(0.2) == pytest.approx(2e-3)
+    assert q["arrested"]
+    assert q["t_c"] == pytest.approx(v_c / a0, abs=3e-4)  # not ~0.1 s
+    assert q["d"] == pytest.approx(v_c**2 / (2 * a0), rel=5e-3)
