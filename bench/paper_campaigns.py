@@ -35,7 +35,7 @@ def main() -> int:
             except ProcessLookupError:
                 break
             time.sleep(10)
-    specs = [Path(s) for s in args.specs] or sorted((ROOT / "campaigns" / "paper").glob("*.toml"))
+    specs = [Path(s).resolve() for s in args.specs] or sorted((ROOT / "campaigns" / "paper").glob("*.toml"))
     out = ROOT / "bench" / "results" / "paper_campaigns.csv"
     out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
