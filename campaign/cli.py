@@ -135,9 +135,14 @@ def cmd_plan(args) -> int:
     for r in rows:
         if r["kind"] == "impact":
             print(f"  {r['run']}  {r['state']:11s} {r['impactor']} v_c {r['v_c']:g} m/s g {r['g_eff']:g}: "
-                  f"{r['grains']} grains, dt {r['timestep']:.2e} s ({r['dt_fraction']:g} of min(T_R {r['rayleigh_time']:.2e}, "
+                  f"{r['grains']} grains (x{r['coarse_graining']:.3g} coarse-grained, d_mean {r['d_mean'] * 1e3:.2f} mm), "
+                  f"bed r {r['bed_radius'] * 100:.1f} cm{' (real wall)' if r['wall_is_real'] else ''} x "
+                  f"{r['bed_depth'] * 100:.1f} cm{' (real fill)' if r['bottom_is_real'] else ''}, "
+                  f"dt {r['timestep']:.2e} s ({r['dt_fraction']:g} of min(T_R {r['rayleigh_time']:.2e}, "
                   f"T_H {min(r['hertz_time_gg'], r['hertz_time_gi']):.2e})), cap {r['duration_cap'] * 1e3:.0f} ms = "
-                  f"{r['impact_steps']} steps, d_pred {r['predicted_depth'] * 100:.1f} cm, "
+                  f"{r['impact_steps']} steps (early stop at rest), skin {r['skin'] * 1e3:.2f} mm (neighbour check "
+                  f"every step), output every {r['output_every']} steps, d_pred {r['predicted_depth'] * 100:.1f} cm, "
+                  f"t0_pred {r['predicted_t0'] * 1e3:.0f} ms, "
                   f"{r['particle_steps']:.2e} particle-steps, ~{r['core_seconds']:.0f} core-s")
     total = sum(r["core_seconds"] for r in rows)
     print(f"  estimated total: {total:.0f} core-seconds ({total / 60:.1f} core-minutes) at "
