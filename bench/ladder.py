@@ -7,10 +7,10 @@
 Reference cases (issue "Model only what a scene needs"): the bronze R = 1.91 cm sphere into glass
 beads at 1, 3 and 5 m/s; the nylon R = 1.91 cm sphere at its lowest and highest density
 (1.88 and 9.38 g/cm^3) at 3 m/s.  Every level runs the five cases on one shared bed; the
-finest level ("reference") is the reference.  The naive deck (the real PVC bucket, grains at the
-reference level's size, a fixed conservative step of 0.05 of the Rayleigh time, no early stop,
-a fixed 0.5 s per impact) runs for --naive-seconds of settling, and its full cost is
-extrapolated from the measured throughput.
+finest level that has run is the reference (here "fine": "reference", ~250k grains, is for a
+cluster).  The naive deck (the real PVC bucket, grains at the reference's size, a fixed
+conservative step of 0.05 of the Rayleigh time, no early stop, a fixed 0.5 s per impact) runs for
+--naive-seconds of settling, and its full cost is extrapolated from the measured throughput.
 
 Runs are kept under runs/bench-ladder-<level>/ (resumable: a rerun only does what is missing).
 Writes bench/results/ladder.csv, ladder.png and ladder.md.
@@ -115,9 +115,10 @@ def run_level(level: str, machine: Machine, version: str, jobs: int) -> list[dic
 
 # ------------------------------------------------------------------ the naive deck
 
-def naive_params(version: str):
-    """The reference level's grains in the real, full PVC bucket, a fixed conservative step, no early stop."""
-    ref = FIDELITY["reference"]
+def naive_params(version: str, level: str = "reference"):
+    """The grains of ``level`` (the finest level run) in the real, full PVC bucket, a fixed
+    conservative step, no early stop."""
+    ref = FIDELITY[level]
     naive_fid = replace(ref, name="naive", wall_factor=1e6, bottom_factor=1e6, dt_fraction=0.05,
                         duration_factor=1e6, settle_ke=ref.settle_ke)
     spec = level_spec("naive")
@@ -129,8 +130,8 @@ def naive_params(version: str):
     return plan, bed, steps_impact
 
 
-def run_naive(version: str, seconds: float, ranks: int) -> dict:
-    plan, bed, steps_impact = naive_params(version)
+def run_naive(version: str, seconds: float, ranks: int, level: str = "reference") -> dict:
+    plan, bed, steps_impact = naive_params(version, level)
     folder = RUNS / "bench-ladder-naive" / "bed-naive"
     folder.mkdir(parents=True, exist_ok=True)
     for name, text in render_files(bed).items():
@@ -178,7 +179,7 @@ def run_naive(version: str, seconds: float, ranks: int) -> dict:
     settle_steps = settle_time / bed.timestep
     total_psteps = n * (settle_steps + len(plan.impacts) * steps_impact)
     return {
-        "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius, "bed_depth": bed.bed_depth,
+        "level": level, "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius, "bed_depth": bed.bed_depth,
         "steps_done": steps_done, "wall_measured_s": wall, "ranks": ranks, "finished": finished,
         "particle_steps_per_core_s": rate, "settle_steps": settle_steps, "impact_steps_each": steps_impact,
         "particle_steps_total": total_psteps, "core_s_total_extrapolated": total_psteps / rate if rate == rate else math.nan,
@@ -270,11 +271,21 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
             else:
                 lines.append(f"No cheaper level is within 5 % of {ref} in d and t_c ({stat} over the cases).")
     if naive:
-        lines.append(f"\nNaive deck: {naive['grains']} grains in the full PVC bucket, dt {naive['timestep']:.2e} s, "
+        lines.append(f"\nNaive deck: {naive['grains']} grains (the size of the {naive.get('level', 'reference')} level's) in the full PVC bucket, dt {naive['timestep']:.2e} s, "
                      f"0.5 s per impact; measured {naive['steps_done']} settling steps in {naive['wall_measured_s']:.0f} s "
                      f"on {naive['ranks']} ranks ({naive['particle_steps_per_core_s']:.3g} particle-steps per core-second); "
                      f"extrapolated {naive['core_s_total_extrapolated'] / 3600:.0f} core-hours for the five cases "
                      f"({naive['core_s_per_case_extrapolated'] / 3600:.1f} core-hours per case).")
+        if dem:
+            dense = float(df[df.level == dem[-1]]["impact_particle_steps_per_s"].median())
+            if naive["particle_steps_per_core_s"] > dense:
+                lines.append(
+                    f"The measured part is the start of the settling, grains mostly in free fall with few "
+                    f"contacts, so its throughput is optimistic and the speed-ups above are lower bounds: at the "
+                    f"dense-bed throughput of the {dem[-1]} level's impacts ({dense:.3g} particle-steps per "
+                    f"core-second) the naive deck would take "
+                    f"{naive['particle_steps_total'] / dense / 3600 / len(set(df[df.level == dem[-1]].case)):.0f} "
+                    f"core-hours per case.")
     return "\n".join(lines) + "\n"
 
 
@@ -299,7 +310,9 @@ def main() -> int:
         pd.DataFrame(rows).to_csv(RESULTS / "ladder_runs.csv", index=False)
     naive_path = RESULTS / "naive.json"
     if args.naive_seconds > 0 and not args.only_report:
-        naive = run_naive(version, args.naive_seconds, ranks=2)
+        # grains at the size of the finest level that has run (the errors' reference)
+        done_levels = [lv for lv in LEVELS if any(r["level"] == lv for r in rows)]
+        naive = run_naive(version, args.naive_seconds, ranks=2, level=done_levels[-1] if done_levels else "reference")
         naive_path.write_text(json.dumps(naive, indent=1))
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
     df = errors_table(pd.DataFrame(rows))
