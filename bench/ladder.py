@@ -212,10 +212,15 @@ def plot(df: pd.DataFrame, naive: dict | None, path: Path) -> None:
     colors = dict(zip(LEVELS, ["#999999", "#1f77b4", "#2ca02c", "#ff7f0e", "#d62728"]))
     for k, lv in enumerate(lv for lv in levels if lv.startswith("model:")):
         colors[lv] = ["#8c564b", "#e377c2", "#17becf", "#bcbd22"][k % 4]
+    ref = [lv for lv in LEVELS if lv in set(df.level)][-1]
     for lv in levels:
         sub = df[df.level == lv]
         for ax, k in zip(axes, ("d", "t_c")):
-            ax.scatter(sub["core_s"], 100 * sub[f"err_{k}"].clip(lower=1e-4), color=colors[lv], label=lv, s=28)
+            if lv == ref:  # its error is zero by definition: mark its cost instead
+                ax.axvline(float(sub["core_s"].median()), color=colors[lv], lw=1.5, ls="-.",
+                           label=f"{lv} (the reference), its cost")
+                continue
+            ax.scatter(sub["core_s"], 100 * sub[f"err_{k}"].clip(lower=1e-2), color=colors[lv], label=lv, s=28)
     for ax, k in zip(axes, ("d", "t_c")):
         ax.set_xscale("log")
         ax.set_yscale("log")
