@@ -190,9 +190,12 @@ def calibrate(model: str, cs: Cases, target: dict[str, np.ndarray], start: dict 
 
 
 def empirical_start(force_fit) -> dict:
-    """Starting constants of the empirical law from campaign.analysis.force_law_fit (negative
-    coefficients, an artefact of fitting noisy data, are clipped to zero)."""
+    """Starting constants of the empirical law from campaign.analysis.force_law_fit.  Negative
+    coefficients, an artefact of fitting noisy data (the paper's shaded mu < 0 region of Fig. 18(c)),
+    are clipped to zero, and mu(z) is made non-decreasing with depth: the paper finds it saturates
+    with depth, and a mu that fell back below 1 deep in the bed would let a sphere sink for ever."""
     depths = force_fit.extra["depths_over_R"]
-    return {"depths": [float(z) for z in depths], "mu": [max(0.0, force_fit.params[f"mu@{z:g}"]) for z in depths],
+    mu = np.maximum.accumulate([max(0.0, force_fit.params[f"mu@{z:g}"]) for z in depths])
+    return {"depths": [float(z) for z in depths], "mu": [float(v) for v in mu],
             "C": [max(0.0, force_fit.params[f"C@{z:g}"]) for z in depths],
             "alpha": max(1.0, force_fit.params["alpha"])}

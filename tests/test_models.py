@@ -119,3 +119,21 @@ def test_calibrate_and_predict_from_the_cli(tmp_path):
     assert df["d_rel_error"].abs().max() < 5
     bad = campaign_cli("calibrate", spec, "--model", "newton")
     assert bad.returncode == 2 and "allowed: tsimring, ambroso, katsuragi, empirical" in bad.stderr
+
+
+def test_empirical_start_clips_negative_and_keeps_mu_saturated_with_depth():
+    """A noisy force-law fit (mu falling back to zero deep down) must not give a law under which a
+    sphere sinks for ever: mu(z) is clipped at zero and made non-decreasing (the paper: it saturates)."""
+    from campaign.analysis import Fit
+
+    depths = [0.5, 1.0, 1.5, 2.0]
+    params = {"alpha": 5000.0, **{f"mu@{z:g}": m for z, m in zip(depths, [-0.4, 3.6, 2.7, -1.0])},
+              **{f"C@{z:g}": c for z, c in zip(depths, [3.0, -1.0, 1.3, 9.0])}}
+    st = M.empirical_start(Fit(params=params, errors={}, n=8, extra={"depths_over_R": depths}))
+    assert st["mu"] == [0.0, 3.6, 3.6, 3.6]
+    assert st["C"] == [3.0, 0.0, 1.3, 9.0]
+    # a bronze sphere at 3 m/s under it stops, at a finite depth and time
+    a = lambda v: np.array([v], float)  # noqa: E731
+    cs = M.Cases(a(0.201), a(0.0191), a(6890.0), a(1560.0), a(9.81), a(3.0))
+    q = M.predict("empirical", st, cs)
+    assert np.isfinite(q["d"]).all() and np.isfinite(q["t_c"]).all() and (q["d"] > 0).all()
