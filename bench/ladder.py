@@ -262,19 +262,24 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
         ref = dem[-1]
         lines.append(f"\nErrors are against the finest level run here: {ref} "
                      f"({int(df[df.level == ref]['grains'].median())} grains).")
-        for stat in ("median", "max"):
-            meets = [lv for lv in model_levels + dem[:-1]
-                     if getattr(df[df.level == lv]["err_d"], stat)() <= 0.05
-                     and getattr(df[df.level == lv]["err_t_c"], stat)() <= 0.05]
-            if meets:
+        dense = float(df[df.level == ref]["impact_particle_steps_per_s"].median())
+        for kind, pool in (("DEM level", dem[:-1]), ("reduced-order model (held-out cases)", model_levels)):
+            for stat in ("median", "max"):
+                meets = [lv for lv in pool
+                         if getattr(df[df.level == lv]["err_d"], stat)() <= 0.05
+                         and getattr(df[df.level == lv]["err_t_c"], stat)() <= 0.05]
+                if not meets:
+                    lines.append(f"No {kind} is within 5 % of {ref} in d and t_c ({stat} over the cases).")
+                    continue
                 lv = min(meets, key=lambda lv: float(df[df.level == lv]["core_s"].median()))
                 cs = float(df[df.level == lv]["core_s"].median())
-                speed = (f", {naive['core_s_per_case_extrapolated'] / cs:.3g}x faster than the naive deck"
-                         if naive and naive.get("core_s_per_case_extrapolated") == naive.get("core_s_per_case_extrapolated") else "")
-                lines.append(f"Cheapest level within 5 % of {ref} in d and t_c ({stat} over the cases): {lv}, "
+                speed = ""
+                if naive and naive.get("core_s_per_case_extrapolated") == naive.get("core_s_per_case_extrapolated"):
+                    lo = naive["core_s_per_case_extrapolated"] / cs
+                    hi = naive["particle_steps_total"] / dense / len(set(df[df.level == ref].case)) / cs
+                    speed = f", {lo:.3g}x faster than the naive deck ({max(lo, hi):.3g}x at the dense-bed throughput)"
+                lines.append(f"Cheapest {kind} within 5 % of {ref} in d and t_c ({stat} over the cases): {lv}, "
                              f"{cs:.3g} core-s per case{speed}.")
-            else:
-                lines.append(f"No cheaper level is within 5 % of {ref} in d and t_c ({stat} over the cases).")
     if naive:
         lines.append(f"\nNaive deck: {naive['grains']} grains (the size of the {naive.get('level', 'reference')} level's) in the full PVC bucket, dt {naive['timestep']:.2e} s, "
                      f"0.5 s per impact; measured {naive['steps_done']} settling steps in {naive['wall_measured_s']:.0f} s "
