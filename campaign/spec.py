@@ -156,6 +156,7 @@ MATERIAL_FIELDS = {
     "repose_deg": (0.0, 60.0, 25.0),
     "packing_fraction": (0.3, 0.74, 0.6),
     "youngs_modulus_real": (1e6, 1e12, 1e10),
+    "youngs_modulus": (1e5, 1e11, catalog.DEM_YOUNGS_MODULUS),  # the DEM value (sets the time step)
     "poisson": (0.0, 0.5, 0.3),
     "restitution": (0.05, 1.0, 0.8),
     "friction": (0.0, 2.0, 0.4),
