@@ -113,6 +113,22 @@ def test_bad_inline_impactors(entry, key):
     assert err.value.key == key, str(err.value)
 
 
+def test_inline_material_sets_the_dem_modulus_and_its_step():
+    from campaign import catalog
+    from campaign.plan import make_plan
+
+    base = {"d_min": 1e-3, "d_max": 2e-3, "bulk_density": 1500.0}
+    soft = parse_spec(spec_with(bed__material=base))
+    stiff = parse_spec(spec_with(bed__material={**base, "youngs_modulus": 20 * catalog.DEM_YOUNGS_MODULUS}))
+    assert soft.material.youngs_modulus == catalog.DEM_YOUNGS_MODULUS
+    assert stiff.material.youngs_modulus == 20 * catalog.DEM_YOUNGS_MODULUS
+    dt = [make_plan(s, "v").impacts[0].params.timestep for s in (soft, stiff)]
+    assert dt[1] < dt[0] / 3  # the Rayleigh time falls as E^(-1/2)
+    with pytest.raises(SpecError) as err:
+        parse_spec(spec_with(bed__material={**base, "youngs_modulus": 1e13}))
+    assert err.value.key == "bed.material.youngs_modulus" and "1e+11" in str(err.value)
+
+
 def test_bad_inline_material_order():
     with pytest.raises(SpecError) as err:
         parse_spec(spec_with(bed__material={"d_min": 3e-3, "d_max": 2e-3, "bulk_density": 1500.0}))
