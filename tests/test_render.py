@@ -52,3 +52,19 @@ def test_user_folder_overrides_package_templates(tmp_path):
 def test_no_autoescape():
     env = make_env()
     assert env.from_string("{{ s }}").render(s="a < b & c") == "a < b & c"
+
+
+@pytest.mark.parametrize("youngs,soft,hard", [
+    ([5e7, 8.7e7, 4.8e6], True, False),   # a wall softer than LIGGGHTS' SI floor of 5e6 Pa
+    ([5e7, 8.7e7, 2.4e6 * 10], False, False),
+    ([1e9, 1.75e9, 4.8e8], False, True),  # a bronze impactor on grains of DEM modulus 1 GPa
+])
+def test_contacts_lift_liggghts_si_modulus_bounds_only_when_needed(youngs, soft, hard):
+    from types import SimpleNamespace
+
+    c = SimpleNamespace(youngs=youngs, poisson=[0.3] * 3, restitution=[0.5] * 9, friction=[0.5] * 9,
+                        rolling=[0.1] * 9)
+    text = render_template("contacts.j2", {"p": SimpleNamespace(contacts=c)})
+    assert ("soft_particles yes" in text) == soft
+    assert ("hard_particles yes" in text) == hard
+    assert "youngsModulus peratomtype" in text
