@@ -81,6 +81,7 @@ def _scene(pv, plotter, run_dir: Path, time: float | None, color_by: str, sphere
     plotter.camera.azimuth = 0
     plotter.camera.elevation = 8
     plotter.reset_camera()
+    plotter.camera.zoom(0.92)  # room for the axis titles below the bed
     return {"snapshot": snap, "n_drawn": int(keep.sum()), "n_grains": int((g["type"] == 1).sum()), "clim": clim}
 
 
