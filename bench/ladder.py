@@ -236,6 +236,13 @@ def plot(df: pd.DataFrame, naive: dict | None, path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
+def naive_dense_core_s_per_case(df: pd.DataFrame, naive: dict, ref: str) -> float:
+    """The naive deck's core-seconds per case at the dense-bed throughput of the ``ref`` level's impacts
+    (its own measured throughput is that of the start of its settling, grains mostly in free fall)."""
+    dense = float(df[df.level == ref]["impact_particle_steps_per_s"].median())
+    return naive["particle_steps_total"] / dense / len(set(df[df.level == ref].case))
+
+
 def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
     lines = ["| level | grains | core-s per case (median) | particle-steps/s per core (impact) | "
              "median err d | max err d | median err t_c | max err t_c | median err a_peak | median err a_stop | "
@@ -262,7 +269,6 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
         ref = dem[-1]
         lines.append(f"\nErrors are against the finest level run here: {ref} "
                      f"({int(df[df.level == ref]['grains'].median())} grains).")
-        dense = float(df[df.level == ref]["impact_particle_steps_per_s"].median())
         for kind, pool in (("DEM level", dem[:-1]), ("reduced-order model (held-out cases)", model_levels)):
             for stat in ("median", "max"):
                 meets = [lv for lv in pool
@@ -276,7 +282,7 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
                 speed = ""
                 if naive and naive.get("core_s_per_case_extrapolated") == naive.get("core_s_per_case_extrapolated"):
                     lo = naive["core_s_per_case_extrapolated"] / cs
-                    hi = naive["particle_steps_total"] / dense / len(set(df[df.level == ref].case)) / cs
+                    hi = naive_dense_core_s_per_case(df, naive, ref) / cs
                     speed = f", {lo:.3g}x faster than the naive deck ({max(lo, hi):.3g}x at the dense-bed throughput)"
                 lines.append(f"Cheapest {kind} within 5 % of {ref} in d and t_c ({stat} over the cases): {lv}, "
                              f"{cs:.3g} core-s per case{speed}.")
@@ -294,8 +300,7 @@ def summary_md(df: pd.DataFrame, naive: dict | None) -> str:
                     f"contacts, so its throughput is optimistic and the speed-ups above are lower bounds: at the "
                     f"dense-bed throughput of the {dem[-1]} level's impacts ({dense:.3g} particle-steps per "
                     f"core-second) the naive deck would take "
-                    f"{naive['particle_steps_total'] / dense / 3600 / len(set(df[df.level == dem[-1]].case)):.0f} "
-                    f"core-hours per case.")
+                    f"{naive_dense_core_s_per_case(df, naive, dem[-1]) / 3600:.0f} core-hours per case.")
     return "\n".join(lines) + "\n"
 
 

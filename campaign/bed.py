@@ -39,6 +39,17 @@ def read_dump(path: Path) -> dict[str, np.ndarray]:
     return {c: data[:, k] for k, c in enumerate(cols)}
 
 
+def disk_start(x, y, z, r, z_surface: float, radius: float, gap: float, v_c: float, g: float) -> tuple[float, float]:
+    """Where a flat disk of ``radius`` starts over grains (x, y, z, r) and how fast: its face ``gap``
+    above the free surface, or just above the highest grain under it if that stands prouder (a
+    sphere's single lowest point needs no such care), with the speed that brings it to v_c at
+    ``z_surface`` under gravity g."""
+    under = np.hypot(x, y) <= radius + 2 * r
+    top = float((z + r)[under].max()) if under.any() else z_surface
+    z_face = max(z_surface + gap, top + 0.1 * float(r.min()))
+    return z_face, math.sqrt(max(v_c**2 - 2.0 * g * (z_face - z_surface), 0.0))
+
+
 def slab_volume(zc: np.ndarray, r: np.ndarray, z1: float, z2: float) -> np.ndarray:
     """Volume of each sphere (centre height zc, radius r) between heights z1 < z2."""
     a = np.clip(z1 - zc, -r, r)

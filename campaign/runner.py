@@ -28,8 +28,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from . import failures
-import numpy as np
-
 from .errors import CampaignError, ReadError, RunError, SetupError
 from .machine import Machine
 from .plan import BedParams, ImpactParams, Plan, make_plan
@@ -293,26 +291,16 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
     raise AssertionError("unreachable")
 
 
-def disk_start(bed_dump: Path, z_surface: float, params) -> tuple[float, float]:
-    """Where a flat disk starts: its face just above the highest grain under it (the sphere's single
-    lowest point needs no such care), and the speed that brings it to v_c at the free surface."""
-    import math
-
-    from .bed import read_dump
-
-    d = read_dump(bed_dump)
-    grains = d["type"] == 1
-    under = grains & (np.hypot(d["x"], d["y"]) <= params.radius + 2 * d["radius"])
-    top = float((d["z"] + d["radius"])[under].max()) if under.any() else z_surface
-    z_face = max(z_surface + params.gap, top + 0.1 * float(d["radius"][grains].min()))
-    v2 = params.v_c**2 - 2.0 * params.g_eff * (z_face - z_surface)
-    return z_face, math.sqrt(max(v2, 0.0))
-
-
 def write_disk_start(run_dir: Path, params) -> None:
+    """start.in of a disk impact: where its face starts and how fast (``bed.disk_start``)."""
+    from .bed import disk_start, read_dump
+
     bed_dir = run_dir.parent / params.bed_dir
     bed = read_json(bed_dir / "bed.json") or {}
-    z_face, v0 = disk_start(bed_dir / "bed.dump", bed["z_surface"], params)
+    d = read_dump(bed_dir / "bed.dump")
+    grains = d["type"] == 1
+    z_face, v0 = disk_start(d["x"][grains], d["y"][grains], d["z"][grains], d["radius"][grains], bed["z_surface"],
+                            params.radius, params.gap, params.v_c, params.g_eff)
     atomic_write(run_dir / "start.in", f"variable z_face_start equal {z_face:.9g}\nvariable v_start equal {v0:.9g}\n")
 
 

@@ -30,7 +30,7 @@ def pytest_runtest_makereport(item, call):
     report = outcome.get_result()
     if os.environ.get("CAMPAIGN_NO_SKIP") == "1" and report.skipped:
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
-        if reason.startswith("Skipped: environment:") or reason.startswith("environment:"):
+        if reason.removeprefix("Skipped: ").startswith("environment:"):
             return
         report.outcome = "failed"
         report.longrepr = f"skipped under CAMPAIGN_NO_SKIP=1 (./setup.sh test): {reason}"
