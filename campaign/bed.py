@@ -42,12 +42,16 @@ def read_dump(path: Path) -> dict[str, np.ndarray]:
 def disk_start(x, y, z, r, z_surface: float, radius: float, gap: float, v_c: float, g: float) -> tuple[float, float]:
     """Where a flat disk of ``radius`` starts over grains (x, y, z, r) and how fast: its face ``gap``
     above the free surface, or just above the highest grain under it if that stands prouder (a
-    sphere's single lowest point needs no such care), with the speed that brings it to v_c at
-    ``z_surface`` under gravity g."""
+    sphere's single lowest point needs no such care), with the speed that brings it to v_c where
+    it first touches the bed, the top of that grain (g is gravity).
+
+    v_c is the speed at first contact, as the paper's accelerometer measures it: a face meets the
+    proudest grain under it first, up to a grain diameter above the mean free surface, so asking for
+    v_c at ``z_surface`` would slow a 0.15 m/s disk to 0.04 m/s by the time it touched anything."""
     under = np.hypot(x, y) <= radius + 2 * r
     top = float((z + r)[under].max()) if under.any() else z_surface
     z_face = max(z_surface + gap, top + 0.1 * float(r.min()))
-    return z_face, math.sqrt(max(v_c**2 - 2.0 * g * (z_face - z_surface), 0.0))
+    return z_face, math.sqrt(max(v_c**2 - 2.0 * g * (z_face - top), 0.0))
 
 
 def slab_volume(zc: np.ndarray, r: np.ndarray, z1: float, z2: float) -> np.ndarray:

@@ -45,7 +45,7 @@ def test_read_dump(tmp_path):
     assert list(d) == ["id", "type", "radius", "x", "y", "z"] and d["z"].tolist() == [0.5, 1.5]
 
 
-def test_disk_starts_above_the_proudest_grain_under_it_and_reaches_v_c_at_the_surface():
+def test_disk_starts_above_the_proudest_grain_under_it_and_meets_it_at_v_c():
     import math
 
     from campaign.bed import disk_start
@@ -56,7 +56,8 @@ def test_disk_starts_above_the_proudest_grain_under_it_and_reaches_v_c_at_the_su
     r = np.full(3, 0.001)
     z_face, v0 = disk_start(x, y, z, r, z_surface=0.1, radius=0.01, gap=0.001, v_c=2.0, g=9.81)
     assert z_face == pytest.approx(0.104 + 0.0001)  # the proud grain, not the far one, nor the gap
-    assert v0 == pytest.approx(math.sqrt(4.0 - 2 * 9.81 * (z_face - 0.1)))
+    assert v0 == pytest.approx(math.sqrt(4.0 - 2 * 9.81 * 0.0001))  # v_c at the first grain it touches
     z_face, v0 = disk_start(x[:1], y[:1], z[:1], r[:1], z_surface=0.1, radius=0.01, gap=0.003, v_c=2.0, g=9.81)
     assert z_face == pytest.approx(0.103)  # the gap wins when the grains lie low
+    assert v0 == pytest.approx(math.sqrt(4.0 - 2 * 9.81 * (0.103 - 0.101)))
     assert disk_start(x, y, z, r, 0.1, 0.01, 0.001, v_c=0.01, g=9.81)[1] == 0.0  # released at rest

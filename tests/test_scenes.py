@@ -45,6 +45,8 @@ def test_disk_impacts_run_with_the_same_quantities(tmp_path):
     assert len(df) == 2 and set(df["shape"]) == {"disk"}
     for k in ("d", "t_c", "a_peak", "a_stop"):
         assert df[k].map(math.isfinite).all(), df[["v_c", k]]
+    # v_c is the speed at first contact, with the proudest grain under the face, not at the mean surface
+    assert np.allclose(df["v_c_measured"], df["v_c"], rtol=0.02), df[["v_c", "v_c_measured"]]
     # depth is measured to the disk's lower face
     p = json.loads(next((tmp_path / "runs" / "scene").glob("impact-*/params.json")).read_text())["params"]
     assert p["shape"] == "disk" and p["height"] == 0.005
