@@ -88,11 +88,16 @@ class BedParams:
     min_settle_steps: int
     max_settle_steps: int
     n_grains_estimate: int
+    pour_friction: float | None = None  # grain-grain friction while pouring, then the material's (None: the material's)
+    resettle_steps: int = 0  # steps to settle again once the friction is restored
 
     kind = "bed"
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if self.pour_friction is None:  # added later: a loose pour keeps the identity it always had
+            del d["pour_friction"], d["resettle_steps"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -205,6 +210,8 @@ def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_re
         min_settle_steps=min_steps, max_settle_steps=max_steps,
         n_grains_estimate=int(round(mat.packing_fraction * math.pi * radius**2 * depth
                                     / sum(f * math.pi / 6 * d**3 for d, f in scene.grain_bins))),
+        pour_friction=spec.pour_friction,
+        resettle_steps=(10 * check_every if spec.pour_friction is not None else 0),
     )
 
 

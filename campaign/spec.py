@@ -8,6 +8,8 @@ The contract (see README):
     material = "glass-beads"      # catalogue id, or an inline table of properties
     container = "pvc-bucket"      # catalogue id, or inline {diameter = 0.285, height = 0.38}
     seed = 1
+    pour_friction = 0.1           # optional: pour with this grain-grain friction, then restore the
+                                  # material's (a denser bed, as the paper's rocking; absent: loose pour)
     [sweep]                       # the full product of the axes
     impactor = ["bronze-sphere-1.9"]   # ids, or inline {shape, radius, mass, material}
     v_c = [0.5, 1.0, 2.0]         # m/s
@@ -39,7 +41,7 @@ NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output"}
 OUTPUT_KEYS = {"snapshot_interval"}
-BED_KEYS = {"material", "container", "seed", "full_width"}
+BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction"}
 SWEEP_KEYS = {"impactor", "v_c", "g_eff"}
 RUN_KEYS = {"ranks_per_run", "max_retries", "hang_timeout", "redo_flagged"}
 
@@ -68,6 +70,7 @@ class Spec:
     run: RunOptions = field(default_factory=RunOptions)
     snapshot_interval: float = 0.0  # s between VTK snapshots of impacts (0: none)
     full_width: bool = False  # the bed fills the container's real width (the real wall), whatever the level
+    pour_friction: float | None = None  # grain-grain friction while the bed is poured (denser), then restored
     description: str = ""
     source: str = ""  # the file it came from, for messages
 
@@ -252,6 +255,9 @@ def parse_spec(data: dict, source: str = "") -> Spec:
     container = _entry("bed.container", bed["container"], catalog.CONTAINERS, _inline_container, src)
     seed = _number("bed.seed", bed.get("seed", 1), 0, 2**31 - 1, src, lo_open=False, integer=True)
     full_width = _bool("bed.full_width", bed.get("full_width", False), src)
+    pour_friction = None
+    if "pour_friction" in bed:
+        pour_friction = _number("bed.pour_friction", bed["pour_friction"], 0.0, material.friction, src, lo_open=False)
 
     sweep = _table("sweep", data["sweep"], src)
     _keys("sweep", sweep, SWEEP_KEYS, src, required=("impactor", "v_c"))
@@ -285,6 +291,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
         snap = _number("output.snapshot_interval", snap, 1e-5, 1.0, src)
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seed=seed,
                 impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap), full_width=full_width,
+                pour_friction=pour_friction,
                 description=description, source=source)
 
 

@@ -68,3 +68,25 @@ def test_contacts_lift_liggghts_si_modulus_bounds_only_when_needed(youngs, soft,
     assert ("soft_particles yes" in text) == soft
     assert ("hard_particles yes" in text) == hard
     assert "youngsModulus peratomtype" in text
+
+
+def test_pour_friction_lowers_the_grain_friction_while_pouring_and_restores_it():
+    from campaign.plan import make_plan
+    from campaign.render import render_bed
+    from campaign.spec import parse_spec
+    from campaign.store import run_dir_name
+
+    base = {"name": "p", "bed": {"material": "glass-beads", "container": "pvc-bucket"},
+            "sweep": {"impactor": ["bronze-disk-1.0"], "v_c": [1.0]}}
+    loose = make_plan(parse_spec(base), "v").beds[0].params
+    dense = make_plan(parse_spec({**base, "bed": {**base["bed"], "pour_friction": 0.1}}), "v").beds[0].params
+    text = render_bed(dense)["in.bed"]
+    m4 = [line for line in text.splitlines() if line.startswith("fix m4 ")]
+    assert m4[0].endswith("peratomtypepair 3 0.5 0.5 0.5 0.5 0.5 0.5 0.5 0.5 0.5")  # the contacts first
+    assert m4[1].endswith("peratomtypepair 3 0.1 0.5 0.5 0.5 0.5 0.5 0.5 0.5 0.5")  # grain-grain lowered to pour
+    assert m4[2] == m4[0] and text.rindex(m4[2]) > text.index("label settled")  # restored once settled
+    assert f"run {dense.resettle_steps}" in text and dense.resettle_steps > 0
+    assert "fix m4" not in render_bed(loose)["in.bed"].split("pair_style")[1]  # a loose pour never touches it
+    # a loose pour keeps the identity it had before the option existed; a dense one is another bed
+    assert "pour_friction" not in loose.to_dict() and dense.to_dict()["pour_friction"] == 0.1
+    assert run_dir_name(loose, "v") != run_dir_name(dense, "v")

@@ -106,3 +106,20 @@ def test_the_pile_deck_measures_every_material(material, tmp_path):
     res = json.loads((rd / "pile.json").read_text())
     assert 3.0 < res["angle_deg"] < 60.0
     assert res["bulk_density"] == pytest.approx(catalog.MATERIALS[material].bulk_density, rel=0.2)
+
+
+@needs_liggghts
+def test_a_bed_poured_with_less_friction_is_denser(tmp_path):
+    """bed.pour_friction: the grains fall with a lower friction, which is restored once they have
+    settled (the paper rocked its bucket to a level, denser bed). Real LIGGGHTS, tiny beds."""
+    density = {}
+    for label, extra in (("loose", ""), ("dense", "pour_friction = 0.0")):
+        root = tmp_path / label
+        root.mkdir()
+        spec = tiny_spec(root, "bronze-sphere-1.9", "[1.0]", extra=extra)
+        campaign_cli("run", spec, "-j", "2", check=True)
+        bed_dir = next((root / "runs" / "scene").glob("bed-*"))
+        density[label] = json.loads((bed_dir / "bed.json").read_text())["bulk_density"]
+        log = (bed_dir / "log.liggghts").read_text()
+        assert ("CAMPAIGN friction restored" in log) == (label == "dense")
+    assert density["dense"] > 1.03 * density["loose"], density

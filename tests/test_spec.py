@@ -76,6 +76,9 @@ def test_base_parses():
     ({"sweep__v_c": DELETE}, "sweep.v_c", "missing"),
     ({"run": {"ranks_per_run": 0}}, "run.ranks_per_run", "out of range"),
     ({"run": {"threads": 2}}, "run.threads", "unknown key"),
+    ({"bed__pour_friction": 0.6}, "bed.pour_friction", "[0, 0.5]"),
+    ({"bed__pour_friction": -0.1}, "bed.pour_friction", "out of range"),
+    ({"bed__pour_friction": "low"}, "bed.pour_friction", "a number"),
 ])
 def test_bad_specs_name_key_value_and_allowed(changes, key, words):
     with pytest.raises(SpecError) as err:
