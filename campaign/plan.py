@@ -258,7 +258,7 @@ def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = 
     def bed_dir_of(p):
         return run_dir_name(p, liggghts_version)
 
-    fid = fidelity or FIDELITY[spec.fidelity]
+    fid = fidelity or spec_fidelity(spec)
     if spec.full_width:
         fid = replace(fid, wall_factor=1e6)  # the container's own wall, whatever the level
     all_cases = list(case_list) if case_list is not None else cases(spec)
@@ -325,9 +325,18 @@ def redo_fidelity(fid: Fidelity, flags: set[str], wall_is_real: bool, bottom_is_
     return replace(fid, name=f"{fid.name}-redo", **changes)
 
 
+def spec_fidelity(spec: Spec) -> Fidelity:
+    """The spec's level with its [scene] overrides; an overridden level is named after them."""
+    fid = FIDELITY[spec.fidelity]
+    if not spec.scene:
+        return fid
+    name = fid.name + "[" + ",".join(f"{k}={v:g}" for k, v in spec.scene) + "]"
+    return replace(fid, name=name, **dict(spec.scene))
+
+
 def redo_plans(spec: Spec, version: str, plan: Plan, flags_of: dict[int, tuple[str, set[str]]]) -> list[Plan]:
     """Plans that redo the flagged impacts of ``plan`` ({impact index: (run name, flags)}), one per variant."""
-    fid = FIDELITY[spec.fidelity]
+    fid = spec_fidelity(spec)
     variants: dict[Fidelity, list[int]] = {}
     for k, (name, flags) in sorted(flags_of.items()):
         sc = plan.impacts[k].scene

@@ -291,16 +291,26 @@ def _disk(rep: Report, df: pd.DataFrame, plt):
         rep.number(f"{gname}: alpha (Tsimring-Volfson fit of t_c)", f.text("alpha") + " kg/m", "disk_alpha")
         rep.number(f"{gname}: F_z", f.text("F_z") + " N", "disk_Fz")
         rep.number(f"{gname}: t_0 = (pi/2) m / sqrt(alpha (F_z - m g))", _fmt(f.extra["t0"], "s"))
-        hi = ok[ok.v_c > 1.5]
-        lo = ok[ok.v_c == ok.v_c.min()]
-        if len(hi) >= 2:
-            t0 = float(hi.t_c.mean())
-            spread = float(hi.t_c.std() / t0)
-            ratio = float(lo.t_c.iloc[0] / t0)
+        c = disk_claim(ok)
+        if c is not None:
             rep.claim(f"{gname}: a disk's t_c rises from near zero at low v_c and levels off above ~1.5 m/s",
                       "t_c -> 0 as v_c -> 0, plateau above 1.5 m/s (Fig. 6), the opposite of a sphere",
-                      f"t_c({lo.v_c.iloc[0]:g} m/s) = {100 * ratio:.0f} % of the plateau; spread above 1.5 m/s "
-                      f"{100 * spread:.0f} %", "yes" if ratio < 0.6 and spread < 0.15 else "no")
+                      f"t_c({c['v_low']:g} m/s) = {100 * c['ratio']:.0f} % of the plateau; spread above 1.5 m/s "
+                      f"{100 * c['spread']:.0f} %", c["verdict"])
+
+
+def disk_claim(df: pd.DataFrame) -> dict | None:
+    """Fig. 6's claim on one disk series (columns v_c, t_c): t_c at the lowest v_c as a fraction of the
+    plateau (mean t_c above 1.5 m/s) and the plateau's relative spread; "yes" if below 0.6 and 0.15."""
+    ok = df[np.isfinite(df.t_c)].sort_values("v_c")
+    hi = ok[ok.v_c > 1.5]
+    if len(hi) < 2 or len(ok) < 3:
+        return None
+    t0 = float(hi.t_c.mean())
+    spread = float(hi.t_c.std() / t0)
+    ratio = float(ok.t_c.iloc[0] / t0)
+    return {"v_low": float(ok.v_c.iloc[0]), "plateau": t0, "ratio": ratio, "spread": spread,
+            "verdict": "yes" if ratio < 0.6 and spread < 0.15 else "no"}
 
 
 def _overshoot(rep: Report, df: pd.DataFrame, series: list[dict], plt):

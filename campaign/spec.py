@@ -14,6 +14,8 @@ The contract (see README):
     impactor = ["bronze-sphere-1.9"]   # ids, or inline {shape, radius, mass, material}
     v_c = [0.5, 1.0, 2.0]         # m/s
     g_eff = [9.81]                # m/s^2
+    [scene]                       # optional: override the level's r_over_d, wall_factor,
+    r_over_d = 9.0                # bottom_factor, dt_fraction (campaign.scene.Fidelity)
     [run]                         # optional
     ranks_per_run = 1             # MPI ranks of each LIGGGHTS process
 
@@ -39,7 +41,10 @@ from .scene import FIDELITY
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
-TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output"}
+TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output", "scene"}
+# [scene]: overrides of the fidelity level's choices, each within (lo, hi]
+SCENE_RANGES = {"r_over_d": (1.0, 50.0), "wall_factor": (1.0, 20.0), "bottom_factor": (0.5, 20.0),
+                "dt_fraction": (0.01, 0.5)}
 OUTPUT_KEYS = {"snapshot_interval"}
 BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction"}
 SWEEP_KEYS = {"impactor", "v_c", "g_eff"}
@@ -71,6 +76,7 @@ class Spec:
     snapshot_interval: float = 0.0  # s between VTK snapshots of impacts (0: none)
     full_width: bool = False  # the bed fills the container's real width (the real wall), whatever the level
     pour_friction: float | None = None  # grain-grain friction while the bed is poured (denser), then restored
+    scene: tuple[tuple[str, float], ...] = ()  # [scene] overrides of the fidelity level, sorted by key
     description: str = ""
     source: str = ""  # the file it came from, for messages
 
@@ -284,6 +290,9 @@ def parse_spec(data: dict, source: str = "") -> Spec:
         hang_timeout=_number("run.hang_timeout", run.get("hang_timeout", 600.0), 1.0, 86400.0, src),
         redo_flagged=_bool("run.redo_flagged", run.get("redo_flagged", False), src),
     )
+    scene_t = _table("scene", data.get("scene", {}), src)
+    _keys("scene", scene_t, set(SCENE_RANGES), src)
+    scene = tuple(sorted((k, _number(f"scene.{k}", v, *SCENE_RANGES[k], src)) for k, v in scene_t.items()))
     output = _table("output", data.get("output", {}), src)
     _keys("output", output, OUTPUT_KEYS, src)
     snap = output.get("snapshot_interval", 0.0)
@@ -291,7 +300,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
         snap = _number("output.snapshot_interval", snap, 1e-5, 1.0, src)
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seed=seed,
                 impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap), full_width=full_width,
-                pour_friction=pour_friction,
+                pour_friction=pour_friction, scene=scene,
                 description=description, source=source)
 
 

@@ -86,3 +86,17 @@ def test_real_wall_when_the_container_is_narrower():
 def test_impactor_reaches_v_c_at_the_surface():
     s = size_scene(case(v=1.0), FIDELITY["draft"])
     assert s.v_start**2 + 2 * 9.81 * s.gap == pytest.approx(1.0)
+
+
+def test_scene_overrides_change_the_level_and_its_name():
+    from campaign.plan import make_plan
+    from campaign.spec import parse_spec
+
+    base = {"name": "o", "bed": {"material": "glass-beads", "container": "pvc-bucket"},
+            "sweep": {"impactor": ["bronze-disk-1.0"], "v_c": [0.3]}}
+    plain = make_plan(parse_spec(base), "v").impacts[0]
+    finer = make_plan(parse_spec({**base, "scene": {"r_over_d": 9.0, "bottom_factor": 1.5}}), "v").impacts[0]
+    assert finer.scene.d_mean == pytest.approx(plain.scene.d_mean / 2)  # R/d doubled
+    assert finer.scene.bed_depth == pytest.approx(plain.scene.bed_depth - 0.5 * 0.01)  # 0.5 R shallower
+    assert finer.scene.fidelity == "draft[bottom_factor=1.5,r_over_d=9]" and plain.scene.fidelity == "draft"
+    assert finer.scene.timestep < plain.scene.timestep
