@@ -21,6 +21,11 @@ bronze disk, 10 g, on glass beads, seed 9):
    (median t_c over the three speeds) against grains across the face, a power law through it, and
    where that law puts the floor at the paper's 0.25-0.42 mm beads (60 across the 2 cm face).
 
+3. bed strength, at 0.15, 0.3, 0.6 m/s: the grains' friction and rolling friction (the catalogue's
+   0.5 and 0.2, calibrated to the 23 deg repose; 0.3 and 0.05; 0.5 and 0), with t50 (half the speed
+   lost) and the bed's support, mean F / m g from t50 to arrest (bench/specs/disk-f03r005.toml,
+   disk-roll0.toml).
+
 Writes bench/results/disk_floor.{csv,md}.
 """
 
@@ -52,7 +57,29 @@ VARIANTS = [
 ]
 GRAINS = [(4.5, SPECS / "disk-grains-4p5.toml"), (6.75, SPECS / "disk-grains-6p75.toml"),
           (9.0, SPECS / "disk-grains-9.toml")]
+STRENGTH = [("friction 0.5, rolling 0.2 (the catalogue's)", SPECS / "disk-grains-4p5.toml"),
+            ("friction 0.3, rolling 0.05", SPECS / "disk-f03r005.toml"),
+            ("friction 0.5, rolling 0", SPECS / "disk-roll0.toml")]
 PAPER_ACROSS = 0.02 / 0.335e-3  # the disk's 2 cm face over the mean bead diameter
+
+
+def phases(spec_path: Path, run: str, mass: float, g: float) -> dict:
+    """From a run's history: the time to lose half the speed (t50) and the mean contact force over
+    weight from then to arrest (the bed's support while the disk creeps to rest)."""
+    from campaign.runner import find_runs_root
+    from campaign.spec import load_spec
+
+    rd = find_runs_root(spec_path, None) / load_spec(spec_path).name / run
+    h = np.loadtxt(rd / "history.txt")
+    q = json.loads((rd / "result.json").read_text())["quantities"]
+    t, v, F = h[:, 0], h[:, 2], h[:, 3]
+    after = t >= q["t_impact"]
+    k50 = np.nonzero(after & (np.abs(v) < 0.5 * abs(q["v_c_measured"])))[0]
+    if not len(k50):
+        return {"t50": float("nan"), "support": float("nan")}
+    t50 = t[k50[0]]
+    win = (t >= t50) & (t <= q["t_arrest"])
+    return {"t50": t50 - q["t_impact"], "support": float(F[win].mean() / (mass * g)) if win.any() else float("nan")}
 
 
 def bed_density(spec_path: Path, df: pd.DataFrame) -> float:
@@ -66,7 +93,7 @@ def bed_density(spec_path: Path, df: pd.DataFrame) -> float:
 
 
 def run_all() -> None:
-    for _, spec in VARIANTS + [(None, s) for _, s in GRAINS]:
+    for _, spec in VARIANTS + [(None, s) for _, s in GRAINS] + STRENGTH[1:]:
         t = time.time()
         subprocess.run([sys.executable, "-m", "campaign.cli", "run", str(spec), "-j", "2"], check=True, cwd=ROOT)
         print(f"{spec.name}: {(time.time() - t) / 60:.1f} min")
@@ -130,6 +157,28 @@ def grains_table(rows: list) -> list[str] | None:
     return out
 
 
+def strength_table(rows: list) -> list[str] | None:
+    out = ["", "### Bed strength (0.15, 0.3, 0.6 m/s; the same draft scene, beds poured with each material's friction)", "",
+           "| grains' contacts | bed (kg/m^3) | t_c (ms) | t50 (ms) | support from t50 to arrest (F / m g) |",
+           "|---|---|---|---|---|"]
+    for label, spec in STRENGTH:
+        df = campaign.results(spec, write_h5=False)
+        if df.empty:
+            print(f"{spec.relative_to(ROOT)}: no results yet (run with --run)")
+            return None
+        df = df.sort_values("v_c")
+        rho = bed_density(spec, df)
+        ph = [phases(spec, r.run, r.m, r.g_eff) for r in df.itertuples()]
+        for r, p in zip(df.itertuples(), ph):
+            rows.append({"study": "strength", "variant": label, "spec": str(spec.relative_to(ROOT)), "bed_density": rho,
+                         "v_c": r.v_c, "v_c_measured": r.v_c_measured, "t_c": r.t_c, "d": r.d, "a_peak": r.a_peak,
+                         "n_grains": r.n_grains, "flags": r.flags, "t50": p["t50"], "support": p["support"]})
+        out.append(f"| {label} | {rho:.0f} | " + ", ".join(f"{1000 * t:.1f}" for t in df.t_c) + " | "
+                   + ", ".join(f"{1000 * p['t50']:.1f}" for p in ph) + " | "
+                   + ", ".join(f"{p['support']:.2f}" for p in ph) + " |")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="store_true", help="run the campaigns first (campaign run -j 2)")
@@ -139,10 +188,11 @@ def main() -> int:
     rows: list = []
     out = packing_table(rows)
     more = grains_table(rows)
-    if out is None or more is None:
+    strength = strength_table(rows)
+    if out is None or more is None or strength is None:
         return 1
     pd.DataFrame(rows).to_csv(ROOT / "bench" / "results" / "disk_floor.csv", index=False)
-    text = "\n".join(out + more) + "\n"
+    text = "\n".join(out + more + strength) + "\n"
     (ROOT / "bench" / "results" / "disk_floor.md").write_text(text)
     print(text)
     return 0
