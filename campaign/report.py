@@ -299,9 +299,16 @@ def _disk(rep: Report, df: pd.DataFrame, plt):
                       f"{100 * c['spread']:.0f} %", c["verdict"])
 
 
+DISK_NEAR_ZERO = 0.4  # t_c at <= 0.3 m/s over the plateau: the Tsimring-Volfson curve 90 % saturated at
+# 1.5 m/s is 36 % of its t_0 at 0.15 m/s and 57 % at 0.3 m/s; "near zero" asks for <= 40 % at v_c <= 0.3 m/s
+DISK_LOW_V = 0.3
+DISK_SPREAD = 0.15  # relative standard deviation of t_c above 1.5 m/s: a plateau
+
+
 def disk_claim(df: pd.DataFrame) -> dict | None:
     """Fig. 6's claim on one disk series (columns v_c, t_c): t_c at the lowest v_c as a fraction of the
-    plateau (mean t_c above 1.5 m/s) and the plateau's relative spread; "yes" if below 0.6 and 0.15."""
+    plateau (mean t_c above 1.5 m/s) and the plateau's relative spread; "yes" if the lowest v_c is at
+    most DISK_LOW_V with t_c at most DISK_NEAR_ZERO of the plateau, and the spread below DISK_SPREAD."""
     ok = df[np.isfinite(df.t_c)].sort_values("v_c")
     hi = ok[ok.v_c > 1.5]
     if len(hi) < 2 or len(ok) < 3:
@@ -309,8 +316,9 @@ def disk_claim(df: pd.DataFrame) -> dict | None:
     t0 = float(hi.t_c.mean())
     spread = float(hi.t_c.std() / t0)
     ratio = float(ok.t_c.iloc[0] / t0)
-    return {"v_low": float(ok.v_c.iloc[0]), "plateau": t0, "ratio": ratio, "spread": spread,
-            "verdict": "yes" if ratio < 0.6 and spread < 0.15 else "no"}
+    v_low = float(ok.v_c.iloc[0])
+    holds = v_low <= DISK_LOW_V and ratio <= DISK_NEAR_ZERO and spread < DISK_SPREAD
+    return {"v_low": v_low, "plateau": t0, "ratio": ratio, "spread": spread, "verdict": "yes" if holds else "no"}
 
 
 def _overshoot(rep: Report, df: pd.DataFrame, series: list[dict], plt):

@@ -161,3 +161,19 @@ def A_smooth(a, sel):
     from campaign.post import smooth
 
     return smooth(np.asarray(a), 10)[sel]
+
+
+def test_disk_claim_asks_for_near_zero_at_low_speed_and_a_plateau():
+    import pandas as pd
+
+    from campaign.analysis import tsimring_tc
+    from campaign.report import disk_claim
+
+    v = np.array([0.15, 0.3, 0.6, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5])
+    paper_like = pd.DataFrame({"v_c": v, "t_c": tsimring_tc(v, 0.01, 9.81, 0.5, 0.3)})
+    c = disk_claim(paper_like)
+    assert c["verdict"] == "yes" and c["ratio"] < 0.4 and c["spread"] < 0.15, c
+    floor = paper_like.assign(t_c=np.maximum(paper_like.t_c, 0.6 * paper_like.t_c.max()))  # a floor at 60 %
+    assert disk_claim(floor)["verdict"] == "no"
+    assert disk_claim(paper_like[paper_like.v_c >= 0.6])["verdict"] == "no"  # no point at low enough speed
+    assert disk_claim(paper_like[paper_like.v_c < 1.5]) is None  # no plateau to compare with
