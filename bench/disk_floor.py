@@ -99,14 +99,27 @@ def run_all() -> None:
         print(f"{spec.name}: {(time.time() - t) / 60:.1f} min")
 
 
+def load(spec: Path) -> pd.DataFrame | None:
+    """The campaign's results sorted by v_c, or None (and a message) if nothing has run."""
+    df = campaign.results(spec, write_h5=False)
+    if df.empty:
+        print(f"{spec.relative_to(ROOT)}: no results yet (run with --run)")
+        return None
+    return df.sort_values("v_c")
+
+
+def add_rows(rows: list, study: str, label: str, spec: Path, df: pd.DataFrame, rho: float, extra=None) -> None:
+    """One CSV row a run; ``extra`` (a list of dicts, one a run) adds columns."""
+    for k, r in enumerate(df.itertuples()):
+        rows.append({"study": study, "variant": label, "spec": str(spec.relative_to(ROOT)), "bed_density": rho,
+                     "v_c": r.v_c, "v_c_measured": r.v_c_measured, "t_c": r.t_c, "d": r.d, "a_peak": r.a_peak,
+                     "n_grains": r.n_grains, "flags": r.flags, **(extra[k] if extra else {})})
+
+
 def packing_table(rows: list) -> list[str] | None:
-    frames = {}
-    for label, spec in VARIANTS:
-        df = campaign.results(spec, write_h5=False)
-        if df.empty:
-            print(f"{spec.relative_to(ROOT)}: no results yet (run with --run)")
-            return None
-        frames[label] = df.sort_values("v_c")
+    frames = {label: load(spec) for label, spec in VARIANTS}
+    if any(df is None for df in frames.values()):
+        return None
     speeds = sorted(set.intersection(*(set(df.v_c) for df in frames.values())))
     head = " | ".join(f"{v:g}" for v in speeds)
     out = ["### Packing and contact stiffness", "", "t_c (ms) at v_c (m/s):", "",
@@ -118,10 +131,7 @@ def packing_table(rows: list) -> list[str] | None:
         df = df[df.v_c.isin(speeds)]  # the speeds every variant ran, so that the claims compare
         c = disk_claim(df)
         rho = bed_density(spec, df)
-        for r in df.itertuples():
-            rows.append({"study": "packing", "variant": label, "spec": str(spec.relative_to(ROOT)), "bed_density": rho,
-                         "v_c": r.v_c, "v_c_measured": r.v_c_measured, "t_c": r.t_c, "d": r.d, "a_peak": r.a_peak,
-                         "n_grains": r.n_grains, "flags": r.flags})
+        add_rows(rows, "packing", label, spec, df, rho)
         tcs = " | ".join(f"{1000 * t:.1f}" for t in df.t_c)
         out.append(f"| {label} | {rho:.0f} | {tcs} | {100 * c['ratio']:.0f} % | {100 * c['spread']:.0f} % | {c['verdict']} |")
         dlines.append(f"| {label} | " + " | ".join(f"{1000 * x:.1f}" for x in df.d) + " |")
@@ -135,17 +145,12 @@ def grains_table(rows: list) -> list[str] | None:
     out = ["", "### Grain size (0.15, 0.3, 0.6 m/s)", "",
            "| R/d | grains across the face | grains | t_c (ms) at 0.15, 0.3, 0.6 m/s | floor: median (ms) |", "|---|---|---|---|---|"]
     for r_over_d, spec in GRAINS:
-        df = campaign.results(spec, write_h5=False)
-        if df.empty:
-            print(f"{spec.relative_to(ROOT)}: no results yet (run with --run)")
+        df = load(spec)
+        if df is None:
             return None
-        df = df.sort_values("v_c")
         floor = float(np.median(df.t_c))
         pts.append((2 * r_over_d, floor))
-        for r in df.itertuples():
-            rows.append({"study": "grains", "variant": f"R/d = {r_over_d:g}", "spec": str(spec.relative_to(ROOT)),
-                         "bed_density": bed_density(spec, df), "v_c": r.v_c, "v_c_measured": r.v_c_measured, "t_c": r.t_c,
-                         "d": r.d, "a_peak": r.a_peak, "n_grains": r.n_grains, "flags": r.flags})
+        add_rows(rows, "grains", f"R/d = {r_over_d:g}", spec, df, bed_density(spec, df))
         tcs = ", ".join(f"{1000 * t:.1f}" for t in df.t_c)
         out.append(f"| {r_over_d:g} | {2 * r_over_d:g} | {int(df.n_grains.iloc[0]):,} | {tcs} | {1000 * floor:.1f} |")
     x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -162,17 +167,12 @@ def strength_table(rows: list) -> list[str] | None:
            "| grains' contacts | bed (kg/m^3) | t_c (ms) | t50 (ms) | support from t50 to arrest (F / m g) |",
            "|---|---|---|---|---|"]
     for label, spec in STRENGTH:
-        df = campaign.results(spec, write_h5=False)
-        if df.empty:
-            print(f"{spec.relative_to(ROOT)}: no results yet (run with --run)")
+        df = load(spec)
+        if df is None:
             return None
-        df = df.sort_values("v_c")
         rho = bed_density(spec, df)
         ph = [phases(spec, r.run, r.m, r.g_eff) for r in df.itertuples()]
-        for r, p in zip(df.itertuples(), ph):
-            rows.append({"study": "strength", "variant": label, "spec": str(spec.relative_to(ROOT)), "bed_density": rho,
-                         "v_c": r.v_c, "v_c_measured": r.v_c_measured, "t_c": r.t_c, "d": r.d, "a_peak": r.a_peak,
-                         "n_grains": r.n_grains, "flags": r.flags, "t50": p["t50"], "support": p["support"]})
+        add_rows(rows, "strength", label, spec, df, rho, extra=ph)
         out.append(f"| {label} | {rho:.0f} | " + ", ".join(f"{1000 * t:.1f}" for t in df.t_c) + " | "
                    + ", ".join(f"{1000 * p['t50']:.1f}" for p in ph) + " | "
                    + ", ".join(f"{p['support']:.2f}" for p in ph) + " |")
