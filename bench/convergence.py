@@ -370,6 +370,109 @@ def budget_md(b: pd.DataFrame) -> list[str]:
     return lines
 
 
+LEVELS = ("tiny", "draft", "standard", "fine")
+
+
+def level_x(level: str, ax: Axis, subject: str) -> float:
+    """Where a fidelity level sits on an axis.  The radius: the bed of the subject's deepest speed, which
+    every speed of a campaign shares, in the axis' unit (radius - d_max) / R."""
+    from campaign.core.catalog import CONTAINERS, IMPACTORS, MATERIALS
+    from campaign.core.scene import FIDELITY, level_material, predicted_depth
+
+    fid = FIDELITY[level]
+    if ax.key == "wall_factor":
+        imp = IMPACTORS[SUBJECTS[subject]["impactor"]]
+        mat = level_material(MATERIALS["glass-beads"], fid)
+        d_pred = predicted_depth(imp, mat, max(SUBJECTS[subject]["v_c"]), 9.81)
+        want = max(fid.wall_factor, 1 + fid.wall_depth_factor * d_pred / imp.radius)
+        return min(want, CONTAINERS["pvc-bucket"].radius / imp.radius)
+    if ax.key == "youngs_modulus":
+        return float(fid.youngs_modulus or BASE_MODULUS)
+    return float(getattr(fid, ax.key))
+
+
+def at(ax: Axis, s: pd.DataFrame, q: str, x: float) -> tuple[float, float] | None:
+    """The study's value of q at x: a measured point, or linear in h between the two that bracket it;
+    None outside the measured range (no extrapolation of a level's error)."""
+    pts = sorted(((_h(ax, float(r.x)), float(r[f"{q}_mean"]), float(r[f"{q}_se"])) for _, r in s.iterrows()))
+    h = _h(ax, x)
+    for hi, m, se in pts:
+        if math.isclose(hi, h, rel_tol=1e-6):
+            return m, se
+    for (h0, m0, s0), (h1, m1, s1) in zip(pts, pts[1:]):
+        if h0 < h < h1:
+            w = (h - h0) / (h1 - h0)
+            return m0 + w * (m1 - m0), math.hypot((1 - w) * (s0 if np.isfinite(s0) else 0.0), w * (s1 if np.isfinite(s1) else 0.0))
+    return None
+
+
+def level_budget(summ: pd.DataFrame) -> pd.DataFrame:
+    """Each level's error on each axis: the study at the level's value against the axis' converged value.
+    The axes were varied from the old draft base, so each is a reduction's cost there, summed as if
+    independent; the ladder (bench/results/ladder.csv) measures the combination."""
+    rows = []
+    for (name, subject, v_c), s in summ.groupby(["study", "subject", "v_c"]):
+        ax = AXES[name]
+        if len(s) < 2:
+            continue
+        for level in LEVELS:
+            x = level_x(level, ax, subject)
+            for q in QUANTITIES:
+                conv, conv_se, how = converged_value(ax, s, q)
+                got = at(ax, s, q, x)
+                err = got[0] / conv - 1 if got and conv else math.nan
+                se = (abs(got[0] / conv) * math.hypot(_rel(got[1], got[0]), _rel(conv_se, conv))
+                      if got and conv else math.nan)
+                rows.append({"level": level, "study": name, "subject": subject, "v_c": v_c, "quantity": q,
+                             "x": x, "error": err, "error_se": se, "converged": conv, "how": how})
+    return pd.DataFrame(rows)
+
+
+def level_budget_md(lb: pd.DataFrame, ladder_csv: Path) -> list[str]:
+    if lb.empty:
+        return []
+    measured = pd.read_csv(ladder_csv) if ladder_csv.exists() else pd.DataFrame()
+    if measured.empty or not {"level", "v_c", "err_d"} <= set(measured.columns) or "reference" not in set(measured.level):
+        measured = pd.DataFrame()  # not (yet) a ladder against the converged reference
+    lines = ["## Each level's budget: where it sits on each axis, and what that costs\n",
+             "Per level, the value it uses on each axis (the radius: the Fig. 2 bed, sized for 5 m/s, in R; the "
+             "modulus in Pa) and the error that value costs there against the axis' converged value, read from the "
+             "study (a measured point, or linear in h between two; '-' where the level lies outside the measured "
+             "range: no extrapolation). 'sum' adds the axes' errors (independent reductions); 'measured' is the "
+             "level against the converged reference scene in one combined run (bench/results/ladder.md), where "
+             "the ladder has run it.\n"]
+    for subject in SUBJECTS:
+        sb = lb[lb.subject == subject]
+        if sb.empty:
+            continue
+        studies = [s for s in ORDER if s in set(sb.study)]
+        lines.append(f"**{subject}**: the levels' values: " + "; ".join(
+            f"{lv} " + ", ".join(f"{st} {sb[(sb.level == lv) & (sb.study == st)].x.iloc[0]:.3g}" for st in studies)
+            for lv in LEVELS) + "\n")
+        lines += ["| level | v_c | quantity | " + " | ".join(studies) + " | sum | measured |",
+                  "|" + "---|" * (len(studies) + 5)]
+        for lv in LEVELS:
+            for v_c in sorted(set(sb.v_c)):
+                for q in QUANTITIES:
+                    cells, total, known = [], 0.0, True
+                    for st in studies:
+                        r = sb[(sb.level == lv) & (sb.study == st) & (sb.v_c == v_c) & (sb.quantity == q)]
+                        if r.empty or not np.isfinite(r.iloc[0].error):
+                            cells.append("-")
+                            known = False
+                            continue
+                        total += r.iloc[0].error
+                        cells.append(f"{100 * r.iloc[0].error:+.1f} +/- {100 * r.iloc[0].error_se:.1f} %")
+                    m = (measured[(measured.level == lv) & np.isclose(measured.v_c, v_c)]
+                         if subject == "sphere" and not measured.empty else pd.DataFrame())
+                    meas = (f"{100 * m.iloc[0][f'err_{q}']:+.1f} +/- {100 * m.iloc[0][f'err_{q}_se']:.1f} %"
+                            if not m.empty and np.isfinite(m.iloc[0][f"err_{q}"]) else "-")
+                    lines.append(f"| {lv} | {v_c:g} | {q} | " + " | ".join(cells) +
+                                 f" | {100 * total:+.1f} %{'' if known else ' (partial)'} | {meas} |")
+        lines.append("")
+    return lines
+
+
 def fmt(q: str, v: float) -> str:
     if not np.isfinite(v):
         return "-"
@@ -435,6 +538,9 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path) -> str:
     b = budget(summ)
     lines += budget_md(b)
     b.to_csv(path_md.with_name("convergence_budget.csv"), index=False)
+    lb = level_budget(summ)
+    lines += level_budget_md(lb, path_md.with_name("ladder.csv"))
+    lb.to_csv(path_md.with_name("convergence_levels.csv"), index=False)
     text = "\n".join(lines) + "\n"
     path_md.write_text(text)
     plot(summ, path_png)

@@ -47,10 +47,12 @@ IMPACTOR = "bronze-sphere-1.9"
 NAME = "ladder"
 
 
-def level_spec(level: str) -> dict:
+def level_spec(level: str, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> dict:
+    """One level's campaign.  A subset of the speeds or seeds names the same runs as the full set (the bed is
+    sized for the deepest case, which the subset must keep: 5 m/s), so a partial ladder resumes into the whole."""
     base = {"name": NAME, "fidelity": level if level != "reference" else "draft",
             "bed": {"material": "glass-beads", "container": "pvc-bucket"},
-            "sweep": {"impactor": [IMPACTOR], "v_c": list(TRAIN_V + HELD_V), "g_eff": [9.81], "seed": list(SEEDS)},
+            "sweep": {"impactor": [IMPACTOR], "v_c": list(speeds), "g_eff": [9.81], "seed": list(seeds)},
             "run": {"max_retries": 2, "hang_timeout": 3600.0}}
     if level == "reference":
         scene = dict(convergence.REFERENCE)
@@ -63,40 +65,41 @@ def level_spec(level: str) -> dict:
     return base
 
 
-def specs(levels):
+def specs(levels, speeds=TRAIN_V + HELD_V, seeds=SEEDS):
     from campaign.core.spec import parse_spec
 
-    return {lv: parse_spec(level_spec(lv), source="bench/ladder.py") for lv in [*levels, "reference"]}
+    return {lv: parse_spec(level_spec(lv, speeds, seeds), source="bench/ladder.py") for lv in [*levels, "reference"]}
 
 
-def run(levels, root: Path, jobs: int) -> None:
+def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> None:
     from campaign.execution.machine import Machine
     from campaign.execution.runner import run_plan
 
     machine = Machine.from_env()
     version = machine.version()
-    for lv, spec in specs(levels).items():  # the cheap levels first
+    for lv, spec in specs(levels, speeds, seeds).items():  # the cheap levels first
         t0 = time.time()
         s = run_plan(convergence.merged_plan([spec], version), version, root, machine, jobs=jobs, wait_lock=True,
                      log=lambda m: print(f"[{lv}] {m}", flush=True))
         print(f"[{lv}] {time.time() - t0:.0f} s, {len(s['attempted'])} run(s)", flush=True)
 
 
-def collect(levels, root: Path) -> pd.DataFrame:
+def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.DataFrame:
     import campaign
     from campaign.execution.store import read_meta
 
     rows = []
-    for lv, spec in specs(levels).items():
+    for lv, spec in specs(levels, speeds, seeds).items():
         df = campaign.results(spec, root)
         cdir = root / NAME
+        beds = {r: read_meta(cdir / r)["params"]["bed_dir"] for r in df["run"]}
+        served = pd.Series(list(beds.values())).value_counts()  # a bed's cost is shared by the impacts it serves
         for _, r in df.iterrows():
             imp = benchlib.cost_of(cdir / r["run"])
-            bed = benchlib.cost_of(cdir / read_meta(cdir / r["run"])["params"]["bed_dir"])
-            share = len(TRAIN_V + HELD_V)
+            bed = benchlib.cost_of(cdir / beds[r["run"]])
             rows.append({"level": lv, "v_c": r["v_c"], "seed": r["seed"], "run": r["run"], "n_grains": r["n_grains"],
                          "flags": r["flags"] if isinstance(r["flags"], str) else "",
-                         "core_s": imp["core_seconds"] + bed["core_seconds"] / share,
+                         "core_s": imp["core_seconds"] + bed["core_seconds"] / served[beds[r["run"]]],
                          "impact_psteps_per_core_s": imp["particle_steps_per_core_second"],
                          **{q: r[q] for q in QUANTITIES}, **benchlib.provenance()})
     return pd.DataFrame(rows)
@@ -161,8 +164,8 @@ def corrections(df: pd.DataFrame, install: bool) -> tuple[dict | None, pd.DataFr
 
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
     lines = [benchlib.header("Speed against error: the fidelity ladder against the converged reference"),
-             f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in TRAIN_V + HELD_V)} m/s, "
-             f"{len(SEEDS)} replicate beds each. Reference: the draft scene with {convergence.REFERENCE} (converged "
+             f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in sorted(set(agg.v_c)))} m/s, "
+             f"{int(agg.n.max())} replicate bed(s) each. Reference: the draft scene with {convergence.REFERENCE} (converged "
              "along each axis but the grain size, bench/results/convergence.md). Errors: level mean over seeds "
              "against the reference mean, +/- the combined standard error; 'paper' is d against Fig. 2's line "
              "(0.0189 v_c + 0.0185). Cost: core-seconds per case, the impact and its share of the bed.\n",
@@ -324,11 +327,18 @@ def main() -> int:
     ap.add_argument("--runs", default=None)
     ap.add_argument("--naive-seconds", type=float, default=0.0, help="measure the naive deck this long (0: reuse)")
     ap.add_argument("--install-corrections", action="store_true")
+    ap.add_argument("--speeds", default=",".join(f"{v:g}" for v in TRAIN_V + HELD_V),
+                    help="impact speeds (m/s), a subset that keeps 5 (the bed is sized for the deepest case)")
+    ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS), help="replicate beds")
     args = ap.parse_args()
     levels = [lv for lv in args.levels.split(",") if lv]
+    speeds = tuple(float(v) for v in args.speeds.split(",") if v)
+    seeds = tuple(int(v) for v in args.seeds.split(",") if v)
+    if max(speeds) != max(TRAIN_V + HELD_V):
+        ap.error(f"--speeds must keep {max(TRAIN_V + HELD_V):g} m/s: it sizes the bed that every speed shares")
     root = benchlib.runs_root(args.runs)
     if args.run:
-        run(levels, root, args.jobs)
+        run(levels, root, args.jobs, speeds, seeds)
     naive_path = benchlib.RESULTS / "naive.json"
     if args.naive_seconds > 0:
         from campaign.execution.machine import Machine
@@ -337,7 +347,7 @@ def main() -> int:
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
     if naive and "core_s_per_case_extrapolated" not in naive:
         naive = None
-    df = collect(levels, root)
+    df = collect(levels, root, speeds, seeds)
     if df.empty or "reference" not in set(df.level):
         print("the reference scene has not run yet")
         return 1
