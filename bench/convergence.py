@@ -100,7 +100,8 @@ def point_spec(subject: str, axis: Axis, value, grain_wall: float | None = None)
     """The spec of one study point (all seeds of it): the draft base with one knob changed."""
     sub = SUBJECTS[subject]
     scene = dict(BASE)
-    bed = {"material": "glass-beads", "container": "pvc-bucket", "youngs_modulus": BASE_MODULUS}
+    # one bed a seed for all the subject's speeds, as the study ran (its beds' identities)
+    bed = {"material": "glass-beads", "container": "pvc-bucket", "youngs_modulus": BASE_MODULUS, "share_ratio": 1e12}
     if axis.name == "grains" and grain_wall is not None:
         scene["wall_factor"] = grain_wall
     if value == REAL:

@@ -157,3 +157,41 @@ def test_redo_widens_both_wall_sizings_and_leaves_an_overlap_alone():
     assert wide.wall_depth_factor == fid.wall_depth_factor * REDO_DOMAIN_FACTOR > fid.wall_depth_factor
     assert redo_fidelity(fid, {"overlap"}, False, False) is None  # a smaller step would not make it stiffer
     assert redo_fidelity(fid, {"timestep"}, False, False).dt_fraction == fid.dt_fraction / 2
+
+
+def test_cases_share_a_bed_only_while_their_beds_are_alike_in_size():
+    from types import SimpleNamespace
+
+    from campaign.core.plan import bed_groups
+
+    def sc(r, h, bins=((1e-3, 1.0),)):
+        return SimpleNamespace(bed_radius=r, bed_depth=h, grain_bins=bins)
+
+    # volumes 1, 1.5, 2.5, 4.5 (r^2 h) in one grain size and seed, plus one case of another seed
+    scenes = [sc(1.0, 4.5), sc(1.0, 1.0), sc(1.0, 1.5), sc(1.0, 2.5), sc(1.0, 1.0)]
+    seeds = [1, 1, 1, 1, 2]
+    groups = bed_groups(scenes, seeds, 2.0)
+    assert [m for _, m in groups] == [[1, 2], [0, 3], [4]]  # a new bed once one would exceed 2x the smallest
+    assert [m for _, m in bed_groups(scenes, seeds, 1e12)] == [[0, 1, 2, 3], [4]]  # one bed a seed
+    assert len(bed_groups(scenes, seeds, 1.0)) == 5  # a bed each where no two are alike
+    other = [sc(1.0, 1.0, ((2e-3, 1.0),)), sc(1.0, 1.0)]
+    assert len(bed_groups(other, [1, 1], 1e12)) == 2  # different grains never share
+
+
+def test_a_campaign_s_beds_hold_no_case_in_a_bed_more_than_twice_its_own():
+    from campaign.core.plan import make_plan, spec_fidelity
+    from campaign.core.scene import size_scene
+    from campaign.core.spec import load_spec
+
+    from pathlib import Path
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "campaigns" / "demo.toml")
+    plan = make_plan(spec, "unknown")
+    fid = spec_fidelity(spec)
+    assert len(plan.beds) > 1
+    for bed in plan.beds:
+        own = [size_scene(plan.impacts[k].case, fid) for k in bed.impacts]
+        vols = [s.bed_radius ** 2 * s.bed_depth for s in own]
+        assert max(vols) <= spec.bed_share_ratio * min(vols)
+        shared = plan.impacts[bed.impacts[0]].scene
+        assert shared.bed_radius == max(s.bed_radius for s in own) and shared.bed_depth == max(s.bed_depth for s in own)

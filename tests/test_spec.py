@@ -86,6 +86,7 @@ def test_base_parses():
     ({"bed__pour_friction": 0.6}, "bed.pour_friction", "[0, 0.5]"),
     ({"bed__pour_friction": -0.1}, "bed.pour_friction", "out of range"),
     ({"bed__pour_friction": "low"}, "bed.pour_friction", "a number"),
+    ({"bed__share_ratio": 0.5}, "bed.share_ratio", "[1, 1e+12]"),
 ])
 def test_bad_specs_name_key_value_and_allowed(changes, key, words):
     with pytest.raises(SpecError) as err:

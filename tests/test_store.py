@@ -173,7 +173,8 @@ def test_status_and_plan_render_no_deck(tmp_path, monkeypatch):
     machine = Machine(liggghts="true")  # not a LIGGGHTS: names assume version "unknown"; nothing runs
     rep = overview.status_report(spec, tmp_path, machine)
     rows, _, _ = overview.plan_rows(spec, tmp_path, machine)
-    assert rep["counts"] == {"pending": 51} and len(rows) == 51
+    n_beds = sum(r["kind"] == "bed" for r in rows)
+    assert n_beds >= 1 and rep["counts"] == {"pending": 50 + n_beds} and len(rows) == 50 + n_beds
 
 
 def test_case_aliases_are_links_that_follow_the_plan_and_spare_what_is_not_theirs(tmp_path):

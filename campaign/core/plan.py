@@ -253,6 +253,29 @@ def cases(spec: Spec) -> list[Case]:
             for s, i, g, v in itertools.product(spec.seeds, spec.impactors, spec.g_eff, spec.v_c)]
 
 
+def bed_groups(scenes, seeds, ratio: float) -> list[tuple[tuple, list[int]]]:
+    """The cases (indices) that share each bed: same grain bins and seed, and wanted beds within
+    ``ratio`` in volume of each other (greedy from the smallest; pure, deterministic).  A shared bed
+    saves its settling; an oversized one costs every impact in it (``[bed] share_ratio``)."""
+    by_key: dict[tuple, list[int]] = {}
+    for k, sc in enumerate(scenes):
+        by_key.setdefault((sc.grain_bins, seeds[k]), []).append(k)
+    out = []
+    for key, members in by_key.items():
+        def volume(k):
+            return scenes[k].bed_radius ** 2 * scenes[k].bed_depth
+        group, smallest = [], None
+        for k in sorted(members, key=lambda k: (volume(k), k)):
+            if group and volume(k) > ratio * smallest:
+                out.append((key, sorted(group)))
+                group = []
+            if not group:
+                smallest = volume(k)
+            group.append(k)
+        out.append((key, sorted(group)))
+    return out
+
+
 def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = None,
               fidelity: Fidelity | None = None, redo_of: dict[int, str] | None = None) -> Plan:
     """Expand a spec into beds and impacts (pure: the version is given, not looked up).
@@ -269,12 +292,8 @@ def make_plan(spec: Spec, liggghts_version: str, case_list: list[Case] | None = 
         fid = replace(fid, wall_factor=1e6)  # the container's own wall, whatever the level
     all_cases = list(case_list) if case_list is not None else cases(spec)
     scenes = [size_scene(c, fid) for c in all_cases]
-    groups: dict[tuple, list[int]] = {}
-    for k, sc in enumerate(scenes):
-        groups.setdefault((sc.grain_bins, all_cases[k].seed), []).append(k)
-
     beds, impacts = [], [None] * len(all_cases)
-    for (bins, seed), members in groups.items():
+    for (bins, seed), members in bed_groups(scenes, [c.seed for c in all_cases], spec.bed_share_ratio):
         radius = max(scenes[k].bed_radius for k in members)
         depth = max(scenes[k].bed_depth for k in members)
         wall_real = any(scenes[k].wall_is_real for k in members)

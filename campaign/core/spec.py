@@ -50,7 +50,11 @@ SCENE_RANGES = {"r_over_d": (1.0, 50.0), "wall_factor": (1.0, 20.0), "bottom_fac
 SCENE_CLOSED = {"wall_depth_factor"}  # keys whose range includes its low end (0: off)
 SCENE_INT_RANGES = {"n_size_bins": (1, 12), "mesh_level": (1, 6)}  # integers in [lo, hi]
 OUTPUT_KEYS = {"snapshot_interval"}
-BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction", "youngs_modulus"}
+BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction", "youngs_modulus", "share_ratio"}
+# Cases of one grain size and seed share a bed while the largest bed they want holds at most this many times
+# the grains of the smallest (bench/results/bed_sharing.md, the plan's estimates: 2 costs the shipped campaigns
+# 20 % less than one bed for all and 7 % less than a bed each; 1.5, 23 %, is within the estimates' error)
+BED_SHARE_RATIO = 2.0
 SWEEP_KEYS = {"impactor", "v_c", "g_eff", "seed"}
 SEED_RANGE = (0, 2**31 - 1)
 DEM_MODULUS_RANGE = (1e5, 1e11)  # Pa: the grains' DEM Young's modulus
@@ -82,6 +86,7 @@ class Spec:
     snapshot_interval: float = 0.0  # s between VTK snapshots of impacts (0: none)
     full_width: bool = False  # the bed fills the container's real width (the real wall), whatever the level
     pour_friction: float | None = None  # grain-grain friction while the bed is poured (denser), then restored
+    bed_share_ratio: float = BED_SHARE_RATIO  # cases share a bed while their wanted beds are within this in volume
     scene: tuple[tuple[str, float], ...] = ()  # [scene] overrides of the fidelity level, sorted by key
     description: str = ""
     source: str = ""  # the file it came from, for messages
@@ -286,6 +291,8 @@ def parse_spec(data: dict, source: str = "") -> Spec:
     if "pour_friction" in bed:
         pour_friction = _number("bed.pour_friction", bed["pour_friction"], 0.0, material.friction, src, lo_open=False)
 
+    share_ratio = _number("bed.share_ratio", bed.get("share_ratio", BED_SHARE_RATIO), 1.0, 1e12, src, lo_open=False)
+
     sweep = _table("sweep", data["sweep"], src)
     _keys("sweep", sweep, SWEEP_KEYS, src, required=("impactor", "v_c"))
     imp_vals = _axis("sweep.impactor", sweep["impactor"], src)
@@ -328,7 +335,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
         snap = _number("output.snapshot_interval", snap, 1e-5, 1.0, src)
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seeds=seeds,
                 impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap), full_width=full_width,
-                pour_friction=pour_friction, scene=scene,
+                pour_friction=pour_friction, bed_share_ratio=float(share_ratio), scene=scene,
                 description=description, source=source)
 
 
