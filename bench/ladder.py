@@ -48,8 +48,9 @@ NAME = "ladder"
 
 
 def level_spec(level: str, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> dict:
-    """One level's campaign.  A subset of the speeds or seeds names the same runs as the full set (the bed is
-    sized for the deepest case, which the subset must keep: 5 m/s), so a partial ladder resumes into the whole."""
+    """One level's campaign.  A subset of the speeds or seeds names the same runs as the full set where the
+    cases fall into the same beds (``subset_is_part_of_whole`` checks it), so a partial ladder resumes into
+    the whole."""
     base = {"name": NAME, "fidelity": level if level != "reference" else "draft",
             "bed": {"material": "glass-beads", "container": "pvc-bucket"},
             "sweep": {"impactor": [IMPACTOR], "v_c": list(speeds), "g_eff": [9.81], "seed": list(seeds)},
@@ -71,12 +72,31 @@ def specs(levels, speeds=TRAIN_V + HELD_V, seeds=SEEDS):
     return {lv: parse_spec(level_spec(lv, speeds, seeds), source="bench/ladder.py") for lv in [*levels, "reference"]}
 
 
+def subset_is_part_of_whole(levels, speeds, seeds, version: str) -> list[str]:
+    """The levels whose runs for ``speeds`` x ``seeds`` are not the runs of the whole ladder (their beds differ)."""
+    from campaign.core.identity import Namer
+    from campaign.core.plan import make_plan
+
+    name_of = Namer(version)
+    whole, part = specs(levels), specs(levels, speeds, seeds)
+    differ = []
+    for lv in part:
+        want = {(i.case.v_c, i.case.seed): name_of(i.params) for i in make_plan(whole[lv], version).impacts}
+        got = {(i.case.v_c, i.case.seed): name_of(i.params) for i in make_plan(part[lv], version).impacts}
+        if any(want.get(k) != v for k, v in got.items()):
+            differ.append(lv)
+    return differ
+
+
 def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> None:
     from campaign.execution.machine import Machine
     from campaign.execution.runner import run_plan
 
     machine = Machine.from_env()
     version = machine.version()
+    for lv in subset_is_part_of_whole(levels, speeds, seeds, version):
+        print(f"[{lv}] note: at these speeds the cases fall into other beds than in the whole ladder: "
+              "these runs will not be part of it", flush=True)
     for lv, spec in specs(levels, speeds, seeds).items():  # the cheap levels first
         t0 = time.time()
         s = run_plan(convergence.merged_plan([spec], version), version, root, machine, jobs=jobs, wait_lock=True,
@@ -328,14 +348,12 @@ def main() -> int:
     ap.add_argument("--naive-seconds", type=float, default=0.0, help="measure the naive deck this long (0: reuse)")
     ap.add_argument("--install-corrections", action="store_true")
     ap.add_argument("--speeds", default=",".join(f"{v:g}" for v in TRAIN_V + HELD_V),
-                    help="impact speeds (m/s), a subset that keeps 5 (the bed is sized for the deepest case)")
+                    help="impact speeds (m/s): a subset runs part of the ladder (said where its beds differ)")
     ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS), help="replicate beds")
     args = ap.parse_args()
     levels = [lv for lv in args.levels.split(",") if lv]
     speeds = tuple(float(v) for v in args.speeds.split(",") if v)
     seeds = tuple(int(v) for v in args.seeds.split(",") if v)
-    if max(speeds) != max(TRAIN_V + HELD_V):
-        ap.error(f"--speeds must keep {max(TRAIN_V + HELD_V):g} m/s: it sizes the bed that every speed shares")
     root = benchlib.runs_root(args.runs)
     if args.run:
         run(levels, root, args.jobs, speeds, seeds)
