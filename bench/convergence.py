@@ -220,14 +220,23 @@ def _bed_of(run_dir: Path) -> str:
     return read_meta(run_dir)["params"]["bed_dir"]
 
 
+def _sizing_of_subject_r(R: float) -> dict:
+    subject = next(k for k, v in SUBJECTS.items() if math.isclose(v["R"], R, rel_tol=1e-3))
+    scenes = _sizing(subject)
+    return {"d_max": max(s.d_max for s in scenes.values()), "d_pred": max(s.predicted_depth for s in scenes.values())}
+
+
 def _x(ax: Axis, value, row) -> float:
     """A number for the axis value (the real wall and fill as their multiple of R)."""
     if value != REAL:
         return float(value)
+    from campaign.core.catalog import CONTAINERS
+
     R = row["R"]
+    base = _sizing_of_subject_r(R)
     if ax.key == "wall_factor":
-        return row["bed_radius"] / R  # the bucket's radius in R
-    return 0.25 / R  # the 25 cm fill in R (an upper bound of the margin below the impactor)
+        return (row["bed_radius"] - base["d_max"]) / R  # the bucket's wall, as value x R + d_max
+    return (CONTAINERS["pvc-bucket"].fill_depth - base["d_pred"]) / R  # the fill below the deepest predicted d
 
 
 # ------------------------------------------------------------------ analysis
@@ -374,19 +383,33 @@ def budget_md(b: pd.DataFrame) -> list[str]:
 LEVELS = ("tiny", "draft", "standard", "fine")
 
 
-def level_x(level: str, ax: Axis, subject: str) -> float:
-    """Where a fidelity level sits on an axis.  The radius: the bed of the subject's deepest speed, which
-    every speed of a campaign shares, in the axis' unit (radius - d_max) / R."""
-    from campaign.core.catalog import CONTAINERS, IMPACTORS, MATERIALS
-    from campaign.core.scene import FIDELITY, level_material, predicted_depth
+def _sizing(subject: str, level: str | None = None):
+    """{v_c: scene} of the subject's speeds: at a level as users run it (its beds shared by its rule), or
+    (level None) in the study's base scene."""
+    from campaign.core.plan import make_plan
+    from campaign.core.spec import parse_spec
+
+    if level is None:
+        data = point_spec(subject, AXES["radius"], BASE["wall_factor"])
+    else:
+        data = {"name": "levels", "fidelity": level, "bed": {"material": "glass-beads", "container": "pvc-bucket"},
+                "sweep": {"impactor": [SUBJECTS[subject]["impactor"]], "v_c": SUBJECTS[subject]["v_c"], "g_eff": [9.81]}}
+    return {i.case.v_c: i.scene for i in make_plan(parse_spec(data, source="bench/convergence.py"), "unknown").impacts}
+
+
+def level_x(level: str, ax: Axis, subject: str, v_c: float) -> float:
+    """Where a fidelity level's case at v_c sits on an axis, in the axis' own unit: the radius as
+    (bed radius - d_max) / R, the depth as (bed depth - the deepest predicted d of the subject) / R, both
+    of the bed the case is run in at that level (shared beds are sized for their deepest member)."""
+    from campaign.core.scene import FIDELITY
 
     fid = FIDELITY[level]
+    R = SUBJECTS[subject]["R"]
+    sc = _sizing(subject, level)[v_c]
     if ax.key == "wall_factor":
-        imp = IMPACTORS[SUBJECTS[subject]["impactor"]]
-        mat = level_material(MATERIALS["glass-beads"], fid)
-        d_pred = predicted_depth(imp, mat, max(SUBJECTS[subject]["v_c"]), 9.81)
-        want = max(fid.wall_factor, 1 + fid.wall_depth_factor * d_pred / imp.radius)
-        return min(want, CONTAINERS["pvc-bucket"].radius / imp.radius)
+        return (sc.bed_radius - sc.d_max) / R
+    if ax.key == "bottom_factor":
+        return (sc.bed_depth - max(s.predicted_depth for s in _sizing(subject).values())) / R
     if ax.key == "youngs_modulus":
         return float(fid.youngs_modulus or BASE_MODULUS)
     return float(getattr(fid, ax.key))
@@ -417,7 +440,7 @@ def level_budget(summ: pd.DataFrame) -> pd.DataFrame:
         if len(s) < 2:
             continue
         for level in LEVELS:
-            x = level_x(level, ax, subject)
+            x = level_x(level, ax, subject, v_c)
             for q in QUANTITIES:
                 conv, conv_se, how = converged_value(ax, s, q)
                 got = at(ax, s, q, x)
@@ -447,9 +470,14 @@ def level_budget_md(lb: pd.DataFrame, ladder_csv: Path) -> list[str]:
         if sb.empty:
             continue
         studies = [s for s in ORDER if s in set(sb.study)]
-        lines.append(f"**{subject}**: the levels' values: " + "; ".join(
-            f"{lv} " + ", ".join(f"{st} {sb[(sb.level == lv) & (sb.study == st)].x.iloc[0]:.3g}" for st in studies)
-            for lv in LEVELS) + "\n")
+        def values(lv, st):  # the level's value on an axis, per speed where it differs
+            xs = sb[(sb.level == lv) & (sb.study == st) & (sb.quantity == QUANTITIES[0])].sort_values("v_c").x
+            xs = [round(float(x), 6) for x in xs]
+            return f"{xs[0]:.3g}" if len(set(xs)) == 1 else "/".join(f"{x:.3g}" for x in xs)
+
+        lines.append(f"**{subject}**: the levels' values (per speed, {'/'.join(f'{v:g}' for v in SUBJECTS[subject]['v_c'])} "
+                     "m/s, where they differ; in the axes' units): " + "; ".join(
+                         f"{lv} " + ", ".join(f"{st} {values(lv, st)}" for st in studies) for lv in LEVELS) + "\n")
         lines += ["| level | v_c | quantity | " + " | ".join(studies) + " | sum | measured |",
                   "|" + "---|" * (len(studies) + 5)]
         for lv in LEVELS:
