@@ -207,6 +207,17 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
                      f"{100 * mx['d']:.1f} % | {100 * med['t_c']:.1f} % | {100 * mx['t_c']:.1f} % | "
                      f"{100 * med['a_peak']:.1f} % | {100 * med['a_stop']:.1f} % | "
                      f"{100 * float(np.nanmedian(s.err_d_paper)):+.0f} % | {s.flags.iloc[0] or '-'} | {speed} |")
+    models = benchlib.RESULTS / "models.csv"
+    mdf = pd.read_csv(models) if models.exists() else pd.DataFrame()
+    if not mdf.empty and "reference_level" in mdf and set(mdf.reference_level) == {"reference"}:
+        lines += ["", "Reduced-order models against the reference's own runs (bench/models_ladder.py: each case "
+                  "predicted by the model calibrated on the others):", "",
+                  "| model | cases | median err d | max err d | median err t_c | max err t_c | time per case |",
+                  "|---|---|---|---|---|---|---|"]
+        for m, g in mdf.groupby("level"):
+            lines.append(f"| {m} | {len(g)} | {100 * g.err_d.median():.1f} % | {100 * g.err_d.max():.1f} % | "
+                         f"{100 * g.err_t_c.median():.1f} % | {100 * g.err_t_c.max():.1f} % | "
+                         f"{1e3 * g.time_per_case_s.median():.2g} ms |")
     lines += ["", "Per speed (error against the reference, +/- its standard error):", "",
               "| level | v_c (m/s) | d | t_c | a_peak | a_stop | d vs paper |", "|---|---|---|---|---|---|---|"]
     for _, r in agg.sort_values(["level", "v_c"]).iterrows():

@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """The cheapest rung: each reduced-order model on the ladder's reference cases, held out from its calibration.
 
-    .venv/bin/python bench/models_ladder.py [--level reference]
+    .venv/bin/python bench/models_ladder.py [--level reference] [--runs DIR]
 
-For each model and each of the five reference cases of bench/ladder.py: calibrate the model on the
-other four cases of the finest DEM level that has run (leave-one-out: fit on the other speeds and
-densities), predict the held-out case, and compare d, t_c, a_peak, a_stop with the DEM's.  The time
-per case is measured for one case at a time and for 1,000 cases at once (vectorised).
-Writes bench/results/models.csv; bench/ladder.py --only-report adds these rows to the ladder.
+For each model and each case of bench/ladder.py that the chosen level has run (default: the
+converged reference scene, else the finest level with at least four cases): calibrate the model on
+the other cases (leave-one-out: fit on the other speeds and seeds), predict the held-out case, and
+compare d, t_c, a_peak, a_stop with the DEM's.  The time per case is measured for one case at a time
+and for 1,000 cases at once (vectorised).  Writes bench/results/models.csv.
 """
 
 from __future__ import annotations
@@ -32,18 +32,26 @@ from campaign.science.profiles import series_for  # noqa: E402
 QUANT = ("d", "t_c", "a_peak", "a_stop")
 
 
-def finest_results(level: str | None):
-    from ladder import LEVELS
+MIN_CASES = 4
 
-    for lv in ([level] if level else list(reversed(LEVELS))):
-        cdir = ROOT / "runs" / f"bench-ladder-{lv}"
+
+def finest_results(level: str | None, root, scratch):
+    """(level, its done runs' rows, their histories) of the ladder level that answers; the HDF5 file of
+    the histories is written to ``scratch`` (the runs' folder is only read)."""
+    import campaign
+    from ladder import LEVELS, NAME, specs
+
+    cdir = root / NAME
+    for lv in ([level] if level else ["reference", *reversed(LEVELS)]):
         if not cdir.is_dir():
-            continue
+            break
+        mine = set(campaign.results(specs([lv] if lv != "reference" else [])[lv], root)["run"])
         df = collect(cdir)
-        if len(df) >= 5 and df.arrested.all():
-            write_hdf5(cdir, df)
-            return lv, df, load_histories(cdir / "results.h5")
-    raise SystemExit("no ladder level with five finished cases: run bench/ladder.py first")
+        df = df[df["run"].isin(mine)].reset_index(drop=True)
+        if len(df) >= MIN_CASES and df.arrested.all():
+            path = write_hdf5(cdir, df, path=scratch / f"ladder-{lv}.h5")
+            return lv, df, load_histories(path)
+    raise SystemExit(f"no ladder level with {MIN_CASES} finished cases in {cdir}: run bench/ladder.py first")
 
 
 def time_per_case(model, consts, cs_one, cs_many) -> tuple[float, float]:
@@ -61,10 +69,15 @@ def time_per_case(model, consts, cs_one, cs_many) -> tuple[float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--level", default=None)
+    ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
     args = ap.parse_args()
-    level, df, hist = finest_results(args.level)
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as scratch:
+        level, df, hist = finest_results(args.level, benchlib.runs_root(args.runs), Path(scratch))
     df = df.reset_index(drop=True)
-    df["case"] = [f"{i}@{v:g}" for i, v in zip(df.impactor, df.v_c)]
+    df["case"] = [f"{i}@{v:g} s{s}" for i, v, s in zip(df.impactor, df.v_c, df.seed)]
     rows = []
     for model in M.MODELS:
         for k in range(len(df)):
