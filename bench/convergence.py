@@ -53,7 +53,7 @@ BASE_MODULUS = 5e7
 # The reference: the draft scene converged along every axis within reach (this study's findings; the
 # grain size is the axis that does not converge in reach: its trend is reported instead)
 REFERENCE = {**BASE, "wall_factor": 6.0, "bottom_factor": 3.5, "dt_fraction": 0.1, "settle_ke": 1e-6,
-             "mesh_level": 4, "youngs_modulus": 2e8}
+             "n_size_bins": 6, "mesh_level": 4, "youngs_modulus": 2e8}
 SUBJECTS = {
     "sphere": {"impactor": "bronze-sphere-1.9", "v_c": [1.0, 3.0, 5.0], "R": 0.0191},
     "disk": {"impactor": "bronze-disk-1.0", "v_c": [0.3, 2.5], "R": 0.010},
@@ -87,7 +87,8 @@ AXES = {a.name: a for a in (
          note="bed depth = predicted d + value x R; real: the bucket's 25 cm fill"),
     Axis("modulus", "youngs_modulus", (5e7, 2e8, 1e9), "Pa", "inverse", seeds=(1, 2), late=(5e9,),
          note="grains' DEM Young's modulus; impactor and wall scaled by the same factor"),
-    Axis("timestep", "dt_fraction", (0.25, 0.1, 0.05), "of min(T_R, T_H)", "direct", seeds=(1, 2)),
+    Axis("timestep", "dt_fraction", (0.25, 0.1, 0.05), "of min(T_R, T_H)", "direct", seeds=(1, 2, 3),
+         note="time step as a fraction of min(Rayleigh, Hertz) times; three seeds: the changes are near the scatter"),
     Axis("settle", "settle_ke", (1e-4, 1e-5, 1e-6), "m g d", "direct", seeds=(1, 2)),
     Axis("bins", "n_size_bins", (3, 6), "bins", "inverse", seeds=(1, 2)),
     Axis("mesh", "mesh_level", (3, 4), "level", "none", seeds=(1, 2)),
@@ -160,6 +161,15 @@ def measured(spec, root: Path) -> bool:
     return not df.empty and len(df) >= len(make_plan(spec, "any").impacts)
 
 
+def missing_seeds(spec, root: Path) -> list[int]:
+    """The seeds of a point not every speed of which is done (by parameters)."""
+    import campaign
+
+    df = campaign.results(spec, root)
+    done = {int(s) for s, g in df.groupby("seed") if g["v_c"].nunique() >= len(spec.v_c)} if not df.empty else set()
+    return [s for s in spec.seeds if s not in done]
+
+
 def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool = False) -> None:
     """Axis by axis (subject by subject), every point of an axis in one run of the executor."""
     from campaign.core.spec import parse_spec
@@ -175,6 +185,12 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
         if not rerun and measured(spec, root):
             print(f"[{ax.name} {subject}] {value}: measured already", flush=True)
             continue
+        if not rerun:
+            missing = missing_seeds(spec, root)  # a seed added to an axis runs alone, the others stand
+            if len(missing) < len(spec.seeds):
+                print(f"[{ax.name} {subject}] {value}: seeds {sorted(set(spec.seeds) - set(missing))} measured "
+                      f"already, running {missing}", flush=True)
+                spec = parse_spec({**data, "sweep": {**data["sweep"], "seed": missing}}, source="bench/convergence.py")
         groups.setdefault((late, subject, ax.name), []).append(spec)
     for (late, subject, axis), specs in groups.items():
         t0 = time.time()
