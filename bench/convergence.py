@@ -83,15 +83,15 @@ AXES = {a.name: a for a in (
     Axis("radius", "wall_factor", (3.0, 4.5, 6.0, REAL), "R", "inverse", disk_values=(3.0, 4.5, 6.0, 9.0),
          note="bed radius = value x R + d_max; real: the PVC bucket's wall (14.25 cm; for the 1 cm disk 14 R, "
               "415k grains: 9 R instead)"),
-    Axis("depth", "bottom_factor", (1.0, 2.0, 3.5, REAL), "R", "inverse", seeds=(1, 2),
+    Axis("depth", "bottom_factor", (1.0, 2.0, 3.5, REAL), "R", "inverse", seeds=(1, 2, 3),
          note="bed depth = predicted d + value x R; real: the bucket's 25 cm fill"),
-    Axis("modulus", "youngs_modulus", (5e7, 2e8, 1e9), "Pa", "inverse", seeds=(1, 2), late=(5e9,),
+    Axis("modulus", "youngs_modulus", (5e7, 2e8, 1e9), "Pa", "inverse", seeds=(1, 2, 3), late=(5e9,),
          note="grains' DEM Young's modulus; impactor and wall scaled by the same factor"),
     Axis("timestep", "dt_fraction", (0.25, 0.1, 0.05), "of min(T_R, T_H)", "direct", seeds=(1, 2, 3),
          note="time step as a fraction of min(Rayleigh, Hertz) times; three seeds: the changes are near the scatter"),
-    Axis("settle", "settle_ke", (1e-4, 1e-5, 1e-6), "m g d", "direct", seeds=(1, 2)),
-    Axis("bins", "n_size_bins", (3, 6), "bins", "inverse", seeds=(1, 2)),
-    Axis("mesh", "mesh_level", (3, 4), "level", "none", seeds=(1, 2)),
+    Axis("settle", "settle_ke", (1e-4, 1e-5, 1e-6), "m g d", "direct", seeds=(1, 2, 3)),
+    Axis("bins", "n_size_bins", (3, 6), "bins", "inverse", seeds=(1, 2, 3)),
+    Axis("mesh", "mesh_level", (3, 4), "level", "none", seeds=(1, 2, 3)),
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
 )}
 ORDER = ("radius", "modulus", "depth", "timestep", "settle", "bins", "mesh", "grains")
