@@ -245,11 +245,17 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
             for q in QUANTITIES:
                 lines.append(f"| {r.v_c:g} | {q} | {100 * r[f'raw_{q}']:+.1f} % | {100 * r[f'corrected_{q}']:+.1f} % | "
                              f"+/- {100 * r[f'corrected_{q}_err']:.1f} % |")
-    if naive:
+    if naive and "steps_done" in naive:
         lines.append(f"\nNaive deck: {naive['grains']:,} grains in the whole bucket, dt {naive['timestep']:.2e} s, 0.5 s "
                      f"per impact; {naive['steps_done']} settling steps measured in {naive['wall_measured_s']:.0f} s on "
                      f"{naive['ranks']} ranks ({naive['particle_steps_per_core_s']:.3g} particle-steps per core-second); "
                      f"extrapolated {naive['core_s_per_case_extrapolated'] / 3600:.1f} core-hours per case.")
+    elif naive:
+        lines.append(f"\nNaive deck (not run: estimated): the reference's grains in the whole bucket ({naive['grains']:,}), "
+                     f"a fixed step of 0.05 Rayleigh times ({naive['timestep']:.2e} s), 0.5 s per impact, no early stop: "
+                     f"{naive['particle_steps_total']:.3g} particle-steps for the settling and the impacts of a campaign, "
+                     f"at {naive['basis']} ({naive['particle_steps_per_core_s']:.3g} particle-steps per core-second) "
+                     f"{naive['core_s_per_case_extrapolated'] / 3600:.1f} core-hours per case.")
     return "\n".join(lines) + "\n"
 
 
@@ -267,6 +273,19 @@ def naive_params(version: str):
     bed = plan.beds[0].params
     steps_impact = int(math.ceil(0.5 / plan.impacts[0].params.timestep))
     return plan, bed, steps_impact
+
+
+def naive_estimate(version: str, rate: float) -> dict:
+    """The naive deck's cost at a measured throughput (particle-steps per core-second of the reference's own
+    impacts: dense, in contact, so not flattering to the naive deck as a settling phase's would be)."""
+    plan, bed, steps_impact = naive_params(version)
+    n = bed.n_grains_estimate
+    settle_steps = bed.max_settle_steps / 3.0  # the deck's cap is 3x the settling estimate
+    total = n * (settle_steps + len(plan.impacts) * steps_impact)
+    return {"of": "reference", "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius,
+            "settle_steps": settle_steps, "impact_steps_each": steps_impact, "particle_steps_total": total,
+            "particle_steps_per_core_s": rate, "basis": "the reference's measured impact throughput",
+            "core_s_per_case_extrapolated": total / rate / len(plan.impacts), **benchlib.provenance()}
 
 
 def run_naive(version: str, seconds: float, ranks: int, root: Path) -> dict:
@@ -308,7 +327,7 @@ def run_naive(version: str, seconds: float, ranks: int, root: Path) -> dict:
     rate = steps_done * n / (cpu * ranks) if steps_done and cpu > 0 else math.nan
     settle_steps = bed.max_settle_steps / 3.0  # the deck's cap is 3x the settling estimate
     total = n * (settle_steps + len(plan.impacts) * steps_impact)
-    return {"grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius, "steps_done": steps_done,
+    return {"of": "reference", "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius, "steps_done": steps_done,
             "wall_measured_s": wall, "ranks": ranks, "particle_steps_per_core_s": rate, "settle_steps": settle_steps,
             "impact_steps_each": steps_impact, "particle_steps_total": total,
             "core_s_per_case_extrapolated": total / rate / len(plan.impacts) if rate == rate else math.nan,
@@ -374,12 +393,17 @@ def main() -> int:
 
         naive_path.write_text(json.dumps(run_naive(Machine.from_env().version(), args.naive_seconds, 2, root), indent=1))
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
-    if naive and "core_s_per_case_extrapolated" not in naive:
-        naive = None
+    if naive and naive.get("of") != "reference":
+        naive = None  # measured for another scene than this reference
     df = collect(levels, root, speeds, seeds)
     if df.empty or "reference" not in set(df.level):
         print("the reference scene has not run yet")
         return 1
+    if naive is None:
+        from campaign.execution.machine import Machine
+
+        rate = float(df[df.level == "reference"].impact_psteps_per_core_s.median())
+        naive = naive_estimate(Machine.from_env().version(), rate)
     agg = errors(df)
     corr, held = corrections(df, args.install_corrections)
     benchlib.write_csv(benchlib.RESULTS / "ladder.csv", agg.to_dict("records"))
