@@ -111,6 +111,8 @@ def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.Data
     rows = []
     for lv, spec in specs(levels, speeds, seeds).items():
         df = campaign.results(spec, root)
+        if df.empty:
+            continue
         cdir = root / NAME
         beds = {r: read_meta(cdir / r)["params"]["bed_dir"] for r in df["run"]}
         served = pd.Series(list(beds.values())).value_counts()  # a bed's cost is shared by the impacts it serves
