@@ -242,7 +242,8 @@ def cmd_scorecard(args) -> int:
 
             raise SpecError(f"--scene {key}", value, "a number") from None
     material = _entry("--material", args.material, catalog.MATERIALS, _inline_material, None) if args.material else None
-    specs = paper_specs(args.level, scene, material)
+    only = tuple(c for c in (args.campaigns or "").split(",") if c)
+    specs = paper_specs(args.level, scene, material, only=only)
     root = find_runs_root(specs[0].source, args.runs)
     if args.run:
         from .execution.machine import Machine
@@ -653,6 +654,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a [scene] override for every campaign, e.g. wall_factor=6 (repeatable)")
     p.add_argument("--material", default=None, help="the beds' material, e.g. a calibrated one (default: each spec's)")
     p.add_argument("--targets", default=None, help="comma-separated paper keys a calibration was fitted to")
+    p.add_argument("--campaigns", default=None, metavar="NAMES",
+                   help="only these of campaigns/paper/ (comma-separated file names without .toml, e.g. "
+                        "fig2-bronze-depth) (default: all)")
     p.add_argument("--run", action="store_true", help="run what is missing first (resumes)")
     p.add_argument("-j", "--jobs", type=int, default=2, help="LIGGGHTS processes at once, with --run")
     p.add_argument("--runs", default=None, help="runs folder (default: $CAMPAIGN_RUNS, else the project's runs/)")

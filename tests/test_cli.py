@@ -181,3 +181,12 @@ def test_progress_while_running_and_a_status_page_a_browser_shows(tiny_spec, tmp
     links = sorted(p.name for p in (cdir / "cases").iterdir())
     assert links == [f"steel-sphere-1.3_v{v}_g9.81_s7" for v in (1, 2, 3)]
     assert all((cdir / "cases" / n / "result.json").exists() for n in links)
+
+
+def test_scorecard_of_some_campaigns_reads_only_those_and_names_the_allowed_ones(tmp_path):
+    p = campaign_cli("scorecard", "--campaigns", "fig2-bronze-depth", "--runs", tmp_path / "runs", check=True)
+    assert "paper-fig2: no finished runs" in p.stdout and "paper-fig6-disk" not in p.stdout
+    bad = campaign_cli("scorecard", "--campaigns", "fig2", "--runs", tmp_path / "runs")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
+    assert "--campaigns = 'fig2'" in bad.stderr and "fig2-bronze-depth" in bad.stderr
+    assert not (tmp_path / "runs").exists()  # a read writes nothing

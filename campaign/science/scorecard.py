@@ -26,8 +26,15 @@ T0_PREFACTORS = (("t0_vs_ratio_A", "paper-nylon-density", "ratio", 0.25, 1.0),
                  ("t0_vs_R_A", "paper-steel-radius", "R", 0.5, 100.0))  # Fig. 8(b): R in cm
 
 
-def paper_specs(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "") -> list:
-    """The paper's built-in campaigns, optionally at another level, scene or material (another folder name)."""
+def paper_campaigns() -> list[str]:
+    """The names (file stems) of the paper's built-in campaigns."""
+    return sorted(p.stem for p in PAPER_DIR.glob("*.toml"))
+
+
+def paper_specs(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
+                only: tuple[str, ...] = ()) -> list:
+    """The paper's built-in campaigns (``only`` these, by file stem), optionally at another level, scene or
+    material (another folder name)."""
     from ..core.plan import spec_fidelity
     from ..core.scene import level_material
     from ..core.spec import FIDELITY, SpecError, load_spec, scene_overrides
@@ -35,8 +42,13 @@ def paper_specs(level: str | None = None, scene: dict | None = None, material=No
     if level is not None and level not in FIDELITY:
         raise SpecError("--level", level, "allowed: " + ", ".join(FIDELITY))
     extra = scene_overrides(dict(scene or {}), "--scene")
+    for name in only:
+        if name not in paper_campaigns():
+            raise SpecError("--campaigns", name, "allowed: " + ", ".join(paper_campaigns()))
     out = []
     for path in sorted(PAPER_DIR.glob("*.toml")):
+        if only and path.stem not in only:
+            continue
         spec = load_spec(path)
         changes = {}
         if level:
