@@ -27,6 +27,7 @@ def main() -> int:
     from campaign.core.plan import make_plan
     from campaign.core.spec import load_spec
     from campaign.execution.machine import THROUGHPUT_BED, THROUGHPUT_IMPACT
+    from campaign.execution.overview import bed_particle_steps
 
     ratios = [float(r) for r in args.ratios.split(",")]
     specs = sorted((benchlib.ROOT / "campaigns" / "paper").glob("*.toml")) + [benchlib.ROOT / "campaigns" / "demo.toml"]
@@ -35,7 +36,7 @@ def main() -> int:
         spec = load_spec(path)
         for r in ratios:
             plan = make_plan(replace(spec, bed_share_ratio=r), "unknown")
-            bed_s = sum(b.params.min_settle_steps * 1.4 * b.params.n_grains_estimate for b in plan.beds) / THROUGHPUT_BED
+            bed_s = sum(bed_particle_steps(b.params) for b in plan.beds) / THROUGHPUT_BED
             imp_s = sum(i.scene.impact_particle_steps for i in plan.impacts) / THROUGHPUT_IMPACT
             rows.append({"campaign": path.stem, "ratio": r, "beds": len(plan.beds), "impacts": len(plan.impacts),
                          "bed_core_s": bed_s, "impact_core_s": imp_s, "core_s": bed_s + imp_s})

@@ -53,7 +53,7 @@ OUTPUT_KEYS = {"snapshot_interval"}
 BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction", "youngs_modulus", "share_ratio"}
 # Cases of one grain size and seed share a bed while the largest bed they want holds at most this many times
 # the grains of the smallest (bench/results/bed_sharing.md, the plan's estimates: 2 costs the shipped campaigns
-# 20 % less than one bed for all and 7 % less than a bed each; 1.5, 23 %, is within the estimates' error)
+# 17 % less than one bed for all and 13 % less than a bed each; 1.5 and 3 are the same within the estimates)
 BED_SHARE_RATIO = 2.0
 SWEEP_KEYS = {"impactor", "v_c", "g_eff", "seed"}
 SEED_RANGE = (0, 2**31 - 1)

@@ -23,6 +23,17 @@ def liggghts_version(machine) -> tuple[str, str | None]:
         return "unknown", str(exc)
 
 
+# A bed settles in this many times its minimum settling steps: measured 1.88-2.48 (median 1.96) on eight
+# beds settled to 1e-6 m g d, the threshold of every level from draft up (the demo's three, the ladder's
+# draft beds, the settle study's; 1.4 held for the old 1e-4).
+SETTLE_STEPS_FACTOR = 2.0
+
+
+def bed_particle_steps(p) -> float:
+    """The estimated particle-steps of a bed deck (its settling: the pour's minimum steps, then until at rest)."""
+    return float(p.min_settle_steps * SETTLE_STEPS_FACTOR * p.n_grains_estimate)
+
+
 def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
     """One row a run of the spec's plan: its scene, cost estimate and state."""
     from ..core.identity import Namer
@@ -38,7 +49,7 @@ def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
     for b in plan.beds:
         name = name_of(b.params)
         p = b.params
-        psteps = float(p.min_settle_steps * 1.4 * p.n_grains_estimate)
+        psteps = bed_particle_steps(p)
         rows.append({"run": name, "kind": "bed", "state": effective_state(cdir / name), "seed": p.seed,
                      "grains": p.n_grains_estimate, "bed_radius": p.bed_radius, "bed_depth": p.bed_depth,
                      "wall_is_real": p.wall_is_real, "grain_diameters": [d for d, _ in p.grain_bins],
