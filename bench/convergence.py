@@ -361,6 +361,14 @@ def _base_x(ax: Axis, subject: str) -> float:
     return float(base)
 
 
+def _by_subject(frame: pd.DataFrame):
+    """(subject, its rows, its studies in running order) for each subject with rows."""
+    for subject in SUBJECTS:
+        sb = frame[frame.subject == subject]
+        if not sb.empty:
+            yield subject, sb, [s for s in ORDER if s in set(sb.study)]
+
+
 def budget_md(b: pd.DataFrame) -> list[str]:
     if b.empty:
         return []
@@ -371,13 +379,9 @@ def budget_md(b: pd.DataFrame) -> list[str]:
              "Each reduction's error: the draft value against the value converged along that axis alone "
              "(converged: the last points agree; extrapolated: q_inf of the power law; else the last point), "
              "+/- its standard error from the seeds. 'all': the product of the (1 + error) of the axes, the "
-             "combined error if the reductions are independent; 'measured' is the draft against the reference "
-             "scene that makes none of them (where it has run).\n"]
-    for subject in SUBJECTS:
-        sb = b[b.subject == subject]
-        if sb.empty:
-            continue
-        studies = [s for s in ORDER if s in set(sb.study)]
+             "combined error if the reductions are independent (each level's, measured against the reference "
+             "scene, is the next section's and bench/results/ladder.md's).\n"]
+    for subject, sb, studies in _by_subject(b):
         lines += [f"**{subject}**\n", "| v_c | quantity | " + " | ".join(studies) + " | all |",
                   "|" + "---|" * (len(studies) + 3)]
         for v_c in sorted(set(sb.v_c)):
@@ -475,17 +479,14 @@ def level_budget_md(lb: pd.DataFrame, ladder_csv: Path) -> list[str]:
     if measured.empty or not {"level", "v_c", "err_d"} <= set(measured.columns) or "reference" not in set(measured.level):
         measured = pd.DataFrame()  # not (yet) a ladder against the converged reference
     lines = ["## Each level's budget: where it sits on each axis, and what that costs\n",
-             "Per level, the value it uses on each axis (the radius: the Fig. 2 bed, sized for 5 m/s, in R; the "
+             "Per level, the value it uses on each axis at each speed (the radius and the depth of the bed the "
+             "case runs in, shared beds being sized for their deepest member, in the axes' units; the "
              "modulus in Pa) and the error that value costs there against the axis' converged value, read from the "
              "study (a measured point, or linear in h between two; '-' where the level lies outside the measured "
              "range: no extrapolation). 'sum' adds the axes' errors (independent reductions); 'measured' is the "
              "level against the converged reference scene in one combined run (bench/results/ladder.md), where "
              "the ladder has run it.\n"]
-    for subject in SUBJECTS:
-        sb = lb[lb.subject == subject]
-        if sb.empty:
-            continue
-        studies = [s for s in ORDER if s in set(sb.study)]
+    for subject, sb, studies in _by_subject(lb):
         def values(lv, st):  # the level's value on an axis, per speed where it differs
             xs = sb[(sb.level == lv) & (sb.study == st) & (sb.quantity == QUANTITIES[0])].sort_values("v_c").x
             xs = [round(float(x), 6) for x in xs]
