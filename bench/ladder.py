@@ -191,6 +191,10 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
              "along each axis but the grain size, bench/results/convergence.md). Errors: level mean over seeds "
              "against the reference mean, +/- the combined standard error; 'paper' is d against Fig. 2's line "
              "(0.0189 v_c + 0.0185). Cost: core-seconds per case, the impact and its share of the bed.\n",
+             "The reference has run at " + ", ".join(
+                 f"{v:g} m/s ({int(n)} seed{'s' if n > 1 else ''})" for v, n in
+                 agg[agg.level == "reference"].set_index("v_c")["n"].items()) +
+             "; every level's error is over those cases only (the others' cells are '-').\n",
              "| level | grains | core-s per case | median err d | max err d | median err t_c | max err t_c | "
              "median err a_peak | median err a_stop | d vs paper (median) | flags | speed-up over naive |",
              "|" + "---|" * 12]
