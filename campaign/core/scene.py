@@ -90,7 +90,7 @@ FIDELITY: dict[str, Fidelity] = {
             name="reference", r_over_d=6.5, n_size_bins=6, wall_factor=5.0, bottom_factor=3.0,
             dt_fraction=0.15, settle_ke=1e-6, mesh_level=4, output_interval=1e-4,
             duration_factor=3.0, rest_time=0.02, rest_speed_fraction=0.02,
-            description="the finest level that runs on 2 cores (~250k grains): the benchmark's reference",
+            description="the finest level that runs on 2 cores (~250k grains); not the converged reference scene of bench/convergence.py",
             wall_depth_factor=1.0,
             youngs_modulus=2e8,
         ),
