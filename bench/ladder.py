@@ -88,7 +88,7 @@ def subset_is_part_of_whole(levels, speeds, seeds, version: str) -> list[str]:
     return differ
 
 
-def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> None:
+def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS, reference: bool = True) -> None:
     from campaign.execution.machine import Machine
     from campaign.execution.runner import run_plan
 
@@ -98,6 +98,8 @@ def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> 
         print(f"[{lv}] note: at these speeds the cases fall into other beds than in the whole ladder: "
               "these runs will not be part of it", flush=True)
     for lv, spec in specs(levels, speeds, seeds).items():  # the cheap levels first
+        if lv == "reference" and not reference:
+            continue
         t0 = time.time()
         s = run_plan(convergence.merged_plan([spec], version), version, root, machine, jobs=jobs, wait_lock=True,
                      log=lambda m: print(f"[{lv}] {m}", flush=True))
@@ -386,13 +388,14 @@ def main() -> int:
     ap.add_argument("--speeds", default=",".join(f"{v:g}" for v in TRAIN_V + HELD_V),
                     help="impact speeds (m/s): a subset runs part of the ladder (said where its beds differ)")
     ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS), help="replicate beds")
+    ap.add_argument("--levels-only", action="store_true", help="with --run: run the levels, not the reference")
     args = ap.parse_args()
     levels = [lv for lv in args.levels.split(",") if lv]
     speeds = tuple(float(v) for v in args.speeds.split(",") if v)
     seeds = tuple(int(v) for v in args.seeds.split(",") if v)
     root = benchlib.runs_root(args.runs)
     if args.run:
-        run(levels, root, args.jobs, speeds, seeds)
+        run(levels, root, args.jobs, speeds, seeds, reference=not args.levels_only)
     naive_path = benchlib.RESULTS / "naive.json"
     if args.naive_seconds > 0:
         from campaign.execution.machine import Machine
