@@ -144,7 +144,8 @@ def errors(df: pd.DataFrame) -> pd.DataFrame:
                            for _, r in agg.iterrows()]
         agg[f"err_{q}_se"] = [abs(r[f"{q}_mean"] / ref.loc[r.v_c, f"{q}_mean"]) * math.hypot(
             _rel(r[f"{q}_se"], r[f"{q}_mean"]), _rel(ref.loc[r.v_c, f"{q}_se"], ref.loc[r.v_c, f"{q}_mean"]))
-            if r.v_c in ref.index else math.nan for _, r in agg.iterrows()]
+            if r.v_c in ref.index and (np.isfinite(r[f"{q}_se"]) or np.isfinite(ref.loc[r.v_c, f"{q}_se"]))
+            else math.nan for _, r in agg.iterrows()]  # NaN: one seed on both sides, no scatter to say
     agg["err_d_paper"] = agg["d_mean"] / fig2_line(agg["v_c"]) - 1
     return agg
 
@@ -214,7 +215,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
         lines.append(f"| {lv}{ref_note} | {int(s.grains.median()):,} | {cs:.0f} | {100 * med['d']:.1f} % | "
                      f"{100 * mx['d']:.1f} % | {100 * med['t_c']:.1f} % | {100 * mx['t_c']:.1f} % | "
                      f"{100 * med['a_peak']:.1f} % | {100 * med['a_stop']:.1f} % | "
-                     f"{100 * float(np.nanmedian(s.err_d_paper)):+.0f} % | {s.flags.iloc[0] or '-'} | {speed} |")
+                     f"{100 * float(np.nanmedian(s.err_d_paper)):+.0f} % | {s['flags'].iloc[0] or '-'} | {speed} |")
     models = benchlib.RESULTS / "models.csv"
     mdf = pd.read_csv(models) if models.exists() else pd.DataFrame()
     if not mdf.empty and "reference_level" in mdf and set(mdf.reference_level) == {"reference"}:
@@ -229,7 +230,8 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
     lines += ["", "Per speed (error against the reference, +/- its standard error):", "",
               "| level | v_c (m/s) | d | t_c | a_peak | a_stop | d vs paper |", "|---|---|---|---|---|---|---|"]
     for _, r in agg.sort_values(["level", "v_c"]).iterrows():
-        cells = [f"{100 * r[f'err_{q}']:+.1f} +/- {100 * r[f'err_{q}_se']:.1f} %" if np.isfinite(r[f"err_{q}"]) else "-"
+        cells = [(f"{100 * r[f'err_{q}']:+.1f} +/- {100 * r[f'err_{q}_se']:.1f} %" if np.isfinite(r[f"err_{q}_se"])
+                  else f"{100 * r[f'err_{q}']:+.1f} % (one seed)") if np.isfinite(r[f"err_{q}"]) else "-"
                  for q in QUANTITIES]
         lines.append(f"| {r.level} | {r.v_c:g} | " + " | ".join(cells) + f" | {100 * r.err_d_paper:+.0f} % |")
     candidates = [lv for lv in levels if lv != "reference"]
