@@ -511,8 +511,10 @@ def level_budget_md(lb: pd.DataFrame, ladder_csv: Path) -> list[str]:
                         cells.append(f"{100 * r.iloc[0].error:+.1f} +/- {100 * r.iloc[0].error_se:.1f} %")
                     m = (measured[(measured.level == lv) & np.isclose(measured.v_c, v_c)]
                          if subject == "sphere" and not measured.empty else pd.DataFrame())
-                    meas = (f"{100 * m.iloc[0][f'err_{q}']:+.1f} +/- {100 * m.iloc[0][f'err_{q}_se']:.1f} %"
-                            if not m.empty and np.isfinite(m.iloc[0][f"err_{q}"]) else "-")
+                    meas = "-"
+                    if not m.empty and np.isfinite(m.iloc[0][f"err_{q}"]):
+                        e, se = m.iloc[0][f"err_{q}"], m.iloc[0][f"err_{q}_se"]
+                        meas = f"{100 * e:+.1f} " + (f"+/- {100 * se:.1f} %" if np.isfinite(se) else "% (one seed)")
                     lines.append(f"| {lv} | {v_c:g} | {q} | " + " | ".join(cells) +
                                  f" | {100 * total:+.1f} %{'' if known else ' (partial)'} | {meas} |")
         lines.append("")
