@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -403,6 +404,7 @@ def budget_md(b: pd.DataFrame) -> list[str]:
 LEVELS = ("tiny", "draft", "standard", "fine")
 
 
+@functools.lru_cache(maxsize=None)
 def _sizing(subject: str, level: str | None = None):
     """{v_c: scene} of the subject's speeds: at a level as users run it (its beds shared by its rule), or
     (level None) in the study's base scene."""
