@@ -166,12 +166,9 @@ def corrections(df: pd.DataFrame, install: bool) -> tuple[dict | None, pd.DataFr
     if train.empty or ref[ref.v_c.isin(TRAIN_V)].empty:
         return None, pd.DataFrame()
     corr = build(train, ref[ref.v_c.isin(TRAIN_V)], "draft",
-                 {**benchlib.provenance(), "cases": f"{IMPACTOR} at {list(TRAIN_V)} m/s, seeds {list(SEEDS)}",
+                 {**benchlib.provenance(), "cases": f"{IMPACTOR} at {list(TRAIN_V)} m/s, seeds {sorted(set(map(int, train.seed)))}",
+                  "reference_seeds": sorted(set(map(int, ref[ref.v_c.isin(TRAIN_V)].seed))),
                   "reference": convergence.REFERENCE})
-    write_json(benchlib.RESULTS / "corrections_draft.json", corr)
-    if install:
-        CORRECTIONS_DIR.mkdir(parents=True, exist_ok=True)
-        write_json(CORRECTIONS_DIR / "draft.json", corr)
     held = apply(draft[draft.v_c.isin(HELD_V)], corr)
     rows = []
     ref_mean = ref.groupby("v_c")[list(QUANTITIES)].mean()
@@ -184,7 +181,31 @@ def corrections(df: pd.DataFrame, install: bool) -> tuple[dict | None, pd.DataFr
             row[f"corrected_{q}"] = g[f"{q}_corrected"].mean() / ref_mean.loc[v, q] - 1
             row[f"corrected_{q}_err"] = g[f"{q}_corrected_err"].mean() / ref_mean.loc[v, q]
         rows.append(row)
-    return corr, pd.DataFrame(rows)
+    held_df = pd.DataFrame(rows)
+    passed = validated(held_df)
+    corr["validation"] = {"held_out_v_c": [float(v) for v in held_df.get("v_c", [])], "validated": passed,
+                          "rule": VALIDATION_RULE, "errors": held_df.to_dict("records")}
+    write_json(benchlib.RESULTS / "corrections_draft.json", corr)
+    keep = [q for q, ok in passed.items() if ok]
+    if install and keep:  # only the quantities whose corrections held on the cases that did not set them
+        CORRECTIONS_DIR.mkdir(parents=True, exist_ok=True)
+        write_json(CORRECTIONS_DIR / "draft.json", {**corr, "quantities": {q: corr["quantities"][q] for q in keep}})
+    elif install:
+        print("corrections not installed: none holds on the held-out speeds (" + VALIDATION_RULE + ")")
+    return corr, held_df
+
+
+VALIDATION_RULE = ("at every held-out speed the corrected draft's value lies within its stated uncertainty of the "
+                   "reference's and within 10 % of it")
+
+
+def validated(held: pd.DataFrame) -> dict[str, bool]:
+    """Per quantity: does its correction hold on the cases that did not set it?  Every held-out speed, the corrected
+    value within its stated uncertainty of the reference and within 10 % (a correction stating +-50 % is no estimate)."""
+    if held.empty or set(held.v_c) != set(HELD_V):
+        return {q: False for q in QUANTITIES}
+    return {q: bool(all(abs(r[f"corrected_{q}"]) <= min(r[f"corrected_{q}_err"], 0.10) for _, r in held.iterrows()))
+            for q in QUANTITIES}
 
 
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
@@ -255,6 +276,12 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
             for q in QUANTITIES:
                 lines.append(f"| {r.v_c:g} | {q} | {100 * r[f'raw_{q}']:+.1f} % | {100 * r[f'corrected_{q}']:+.1f} % | "
                              f"+/- {100 * r[f'corrected_{q}_err']:.1f} % |")
+        passed = validated(held)
+        ok = [q for q in QUANTITIES if passed[q]]
+        lines.append(f"\nValidated (the rule: {VALIDATION_RULE}): **{', '.join(ok) if ok else 'none'}**; not validated: "
+                     f"{', '.join(q for q in QUANTITIES if not passed[q]) or 'none'}. Only validated quantities are "
+                     "installed (`--install-corrections` -> campaign/science/corrections/draft.json, used by "
+                     "`campaign results SPEC --corrected`).")
     if naive and "steps_done" in naive:
         lines.append(f"\nNaive deck: {naive['grains']:,} grains in the whole bucket, dt {naive['timestep']:.2e} s, 0.5 s "
                      f"per impact; {naive['steps_done']} settling steps measured in {naive['wall_measured_s']:.0f} s on "

@@ -163,3 +163,24 @@ def test_multi_fidelity_corrections_recover_a_known_ratio_and_say_where_they_hol
     assert out.d_corrected[0] == pytest.approx(0.03 * 1.2, rel=0.03) and out.d_corrected_err[0] > 0
     assert out.t_c_corrected[0] == pytest.approx(0.045, rel=1e-6)
     assert list(out.corrected_extrapolated) == [False, True, True]  # outside the speeds, another impactor
+
+
+def test_installed_draft_corrections_are_the_validated_quantities_with_their_provenance():
+    """campaign/science/corrections/draft.json (bench/ladder.py --install-corrections) holds only the quantities
+    whose corrections held on the held-out speeds, and says what set them and what tested them."""
+    import pandas as pd
+
+    from campaign.science.corrections import apply, load
+
+    corr = load(None, "draft")
+    val = corr["validation"]
+    assert corr["quantities"] and set(corr["quantities"]) == {q for q, ok in val["validated"].items() if ok}
+    assert set(val["held_out_v_c"]) == {2.0, 4.0} and "[1.0, 3.0, 5.0]" in corr["provenance"]["cases"]
+    for row in val["errors"]:  # the rule, checked on the committed numbers
+        for q in corr["quantities"]:
+            assert abs(row[f"corrected_{q}"]) <= min(row[f"corrected_{q}_err"], 0.10)
+    assert corr["provenance"]["commit"] and corr["provenance"]["reference"]
+    frame = pd.DataFrame([{"impactor": corr["impactors"][0], "v_c": 3.0, "g_eff": 9.81, "d": 0.04, "t_c": 0.05,
+                           "a_peak": 1.0, "a_stop": 1.0, "fidelity": "draft"}])
+    out = apply(frame, corr)
+    assert "d_corrected" in out and not out.corrected_extrapolated[0]
