@@ -266,6 +266,11 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
                          f"{summary[lv][0]:.0f} core-s per case{speed}.")
         else:
             lines.append(f"\nNo level is within 5 % of the reference in d and t_c ({stat} over the cases).")
+    for q in ("d", "t_c"):  # each alone, median over the cases
+        ok = [lv for lv in candidates if summary[lv][1][q] <= 0.05]
+        lines.append(f"\nIn {q} alone (median over the cases): " + (
+            f"cheapest within 5 % **{min(ok, key=lambda x: summary[x][0])}**, "
+            f"{summary[min(ok, key=lambda x: summary[x][0])][0]:.0f} core-s per case." if ok else "no level within 5 %."))
     if not held.empty:
         lines += ["", "**Multi-fidelity corrections** (draft -> reference, fitted at "
                   f"{', '.join(f'{v:g}' for v in TRAIN_V)} m/s, tested at the held-out "
