@@ -208,6 +208,16 @@ def validated(held: pd.DataFrame) -> dict[str, bool]:
             for q in QUANTITIES}
 
 
+def flag_summary(rows: pd.DataFrame) -> str:
+    """The flags a level's cases raised, each with the speeds it was raised at ('-': none)."""
+    seen: dict[str, list[str]] = {}
+    for _, r in rows.iterrows():
+        for f in str(r["flags"] if isinstance(r["flags"], str) else "").split(","):
+            if f and f != "nan":
+                seen.setdefault(f, []).append(f"{r.v_c:g}")
+    return "; ".join(f"{f} ({', '.join(v)} m/s)" for f, v in seen.items()) or "-"
+
+
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
     lines = [benchlib.header("Speed against error: the fidelity ladder against the converged reference"),
              f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in sorted(set(agg.v_c)))} m/s, "
@@ -236,7 +246,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
         lines.append(f"| {lv}{ref_note} | {int(s.grains.median()):,} | {cs:.0f} | {100 * med['d']:.1f} % | "
                      f"{100 * mx['d']:.1f} % | {100 * med['t_c']:.1f} % | {100 * mx['t_c']:.1f} % | "
                      f"{100 * med['a_peak']:.1f} % | {100 * med['a_stop']:.1f} % | "
-                     f"{100 * float(np.nanmedian(s.err_d_paper)):+.0f} % | {s['flags'].iloc[0] or '-'} | {speed} |")
+                     f"{100 * float(np.nanmedian(s.err_d_paper)):+.0f} % | {flag_summary(s)} | {speed} |")
     models = benchlib.RESULTS / "models.csv"
     mdf = pd.read_csv(models) if models.exists() else pd.DataFrame()
     if not mdf.empty and "reference_level" in mdf and set(mdf.reference_level) == {"reference"}:
