@@ -212,13 +212,13 @@ def flag_summary(rows: pd.DataFrame) -> str:
     """The flags a level's cases raised, each with the speeds it was raised at ('-': none)."""
     seen: dict[str, list[str]] = {}
     for _, r in rows.iterrows():
-        for f in str(r["flags"] if isinstance(r["flags"], str) else "").split(","):
-            if f and f != "nan":
-                seen.setdefault(f, []).append(f"{r.v_c:g}")
+        for f in filter(None, str(r["flags"]).split(",")):  # errors() joins each case's flags into one string
+            seen.setdefault(f, []).append(f"{r.v_c:g}")
     return "; ".join(f"{f} ({', '.join(v)} m/s)" for f, v in seen.items()) or "-"
 
 
-def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
+def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None) -> str:
+    """The ladder's markdown; ``passed``: the corrections' per-quantity validation (``validated(held)``)."""
     lines = [benchlib.header("Speed against error: the fidelity ladder against the converged reference"),
              f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in sorted(set(agg.v_c)))} m/s, "
              f"{int(agg.n.max())} replicate bed(s) each. Reference: the draft scene with {convergence.REFERENCE} (converged "
@@ -267,8 +267,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
         lines.append(f"| {r.level} | {r.v_c:g} | " + " | ".join(cells) + f" | {100 * r.err_d_paper:+.0f} % |")
     candidates = [lv for lv in levels if lv != "reference"]
     for stat, idx in (("median", 1), ("max", 2)):
-        ok = [lv for lv in candidates if summary[lv][1 if stat == "median" else 2]["d"] <= 0.05
-              and summary[lv][1 if stat == "median" else 2]["t_c"] <= 0.05]
+        ok = [lv for lv in candidates if summary[lv][idx]["d"] <= 0.05 and summary[lv][idx]["t_c"] <= 0.05]
         if ok:
             lv = min(ok, key=lambda x: summary[x][0])
             speed = f", {naive_cs / summary[lv][0]:.0f}x faster than the naive deck" if naive_cs else ""
@@ -278,9 +277,9 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
             lines.append(f"\nNo level is within 5 % of the reference in d and t_c ({stat} over the cases).")
     for q in ("d", "t_c"):  # each alone, median over the cases
         ok = [lv for lv in candidates if summary[lv][1][q] <= 0.05]
+        best = min(ok, key=lambda x: summary[x][0]) if ok else None
         lines.append(f"\nIn {q} alone (median over the cases): " + (
-            f"cheapest within 5 % **{min(ok, key=lambda x: summary[x][0])}**, "
-            f"{summary[min(ok, key=lambda x: summary[x][0])][0]:.0f} core-s per case." if ok else "no level within 5 %."))
+            f"cheapest within 5 % **{best}**, {summary[best][0]:.0f} core-s per case." if best else "no level within 5 %."))
     if not held.empty:
         lines += ["", "**Multi-fidelity corrections** (draft -> reference, fitted at "
                   f"{', '.join(f'{v:g}' for v in TRAIN_V)} m/s, tested at the held-out "
@@ -291,7 +290,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame) -> str:
             for q in QUANTITIES:
                 lines.append(f"| {r.v_c:g} | {q} | {100 * r[f'raw_{q}']:+.1f} % | {100 * r[f'corrected_{q}']:+.1f} % | "
                              f"+/- {100 * r[f'corrected_{q}_err']:.1f} % |")
-        passed = validated(held)
+        passed = passed if passed is not None else validated(held)
         ok = [q for q in QUANTITIES if passed[q]]
         lines.append(f"\nValidated (the rule: {VALIDATION_RULE}): **{', '.join(ok) if ok else 'none'}**; not validated: "
                      f"{', '.join(q for q in QUANTITIES if not passed[q]) or 'none'}. Only validated quantities are "
@@ -461,7 +460,7 @@ def main() -> int:
     corr, held = corrections(df, args.install_corrections)
     benchlib.write_csv(benchlib.RESULTS / "ladder.csv", agg.to_dict("records"))
     plot(agg, naive, benchlib.RESULTS / "ladder.png")
-    text = report(agg, naive, held)
+    text = report(agg, naive, held, corr["validation"]["validated"] if corr else None)
     (benchlib.RESULTS / "ladder.md").write_text(text)
     print(text)
     return 0
