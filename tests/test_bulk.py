@@ -62,3 +62,18 @@ def test_the_packing_after_rocking(tmp_path):
     assert 0.5 < q["phi_poured"] < 0.7 and q["phi_rocked"] > q["phi_poured"] - 0.01
     assert q["bulk_density_rocked"] == pytest.approx(q["phi_rocked"] * GLASS.particle_density)
 
+
+
+@needs_liggghts
+def test_a_material_poured_with_a_lower_friction_packs_denser_and_skips_the_rocking_on_request(tmp_path):
+    kw = dict(cylinder_d=3.5, rock_cycles=0)
+    loose = _run(tmp_path, packing_params(GLASS, **kw), "loose")["packing"]
+    prepared = dataclasses.replace(GLASS, pour_friction=0.0)
+    p = packing_params(prepared, **kw)
+    assert p.rock_steps == 0 and p.pour_friction == 0.0 and p.resettle_steps > 0
+    deck = render(p)["in.packing"]
+    assert deck.count("coefficientFriction") == 3 and "sin(2*PI" not in deck  # pour, restore; no rocking
+    dense = _run(tmp_path, p, "dense")["packing"]
+    for q in (loose, dense):
+        assert q["phi_rocked"] == q["phi_poured"]  # nothing rocked
+    assert dense["phi_poured"] > loose["phi_poured"] + 0.01

@@ -46,6 +46,9 @@ class Material:
     friction: float  # grain-grain sliding
     rolling_friction: float  # grain-grain, constant directional torque model (cdt)
     youngs_modulus: float = DEM_YOUNGS_MODULUS  # Pa, the DEM value
+    # the DEM's preparation: grains poured with this grain-grain friction, the material's restored once
+    # settled (a denser bed, standing in for the paper's rocking); None: poured with the material's own
+    pour_friction: float | None = None
     # provenance of a calibrated entry (campaign calibrate-material): targets, achieved values, evaluations
     calibration: dict | None = field(default=None, compare=False, hash=False, repr=False)
 

@@ -6,6 +6,11 @@ diameters in radius, twice as deep) is poured and settled, then rocked: gravity 
 A(t) sin(2 pi f t), the amplitude falling linearly from ``ROCK_DEG`` to zero over ``ROCK_CYCLES``
 cycles (tilting the frame is what rocking a container does to its grains), then settled again.
 Both packings are measured (solid fraction and bulk density below the free surface).
+
+The pour is the DEM's preparation of an impact bed: with the material's ``pour_friction`` (if it has
+one) the grains fall with that grain-grain friction and the material's is restored once they have
+settled, as ``templates/bed.in.j2`` does; so the poured density is the impact beds' own.  With
+``rock_cycles = 0`` the rocking is left out (the rocked values are then the poured ones).
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ ROCK_CYCLES = 6
 class PackingParams(ColumnParams):
     rock_deg: float
     rock_hz: float
-    rock_steps: int
+    rock_steps: int  # 0: no rocking
+    pour_friction: float | None  # grain-grain friction while pouring (None: the material's)
+    resettle_steps: int  # after the material's friction is restored
 
     kind = "packing"
     templates = ("packing.in.j2",)
@@ -61,4 +68,5 @@ def packing_params(mat: Material, seed: int = 1, rock_deg: float = ROCK_DEG, roc
         min_settle_steps=int(math.ceil(1.5 * fall / dt / check)) * check,
         max_settle_steps=int(math.ceil(6 * fall / dt / check)) * check,
         rock_deg=rock_deg, rock_hz=rock_hz, rock_steps=int(math.ceil(rock_cycles / rock_hz / dt / check)) * check,
+        pour_friction=mat.pour_friction, resettle_steps=(10 * check if mat.pour_friction is not None else 0),
     )

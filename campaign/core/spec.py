@@ -9,7 +9,8 @@ The contract (see README):
     container = "pvc-bucket"      # catalogue id, or inline {diameter = 0.285, height = 0.38}
     seed = 1                      # one bed (or sweep.seed = [1, 2, 3]: replicate beds)
     pour_friction = 0.1           # optional: pour with this grain-grain friction, then restore the
-                                  # material's (a denser bed, as the paper's rocking; absent: loose pour)
+                                  # material's (a denser bed, as the paper's rocking; absent: the
+                                  # material's own preparation, a loose pour unless it is calibrated)
     youngs_modulus = 2e8          # optional: the grains' DEM modulus (Pa) instead of the material's
     [sweep]                       # the full product of the axes
     impactor = ["bronze-sphere-1.9"]   # ids, or inline {shape, radius, mass, material}
@@ -287,7 +288,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
 
         material = replace(material, youngs_modulus=_number("bed.youngs_modulus", bed["youngs_modulus"],
                                                             *DEM_MODULUS_RANGE, src))
-    pour_friction = None
+    pour_friction = material.pour_friction  # a calibrated material carries its preparation
     if "pour_friction" in bed:
         pour_friction = _number("bed.pour_friction", bed["pour_friction"], 0.0, material.friction, src, lo_open=False)
 

@@ -45,7 +45,8 @@ import numpy as np
 
 from ..errors import SpecError
 
-FREE_FIELDS = {"friction": (0.0, 2.0), "rolling_friction": (0.0, 1.0), "restitution": (0.05, 1.0)}
+FREE_FIELDS = {"friction": (0.0, 2.0), "rolling_friction": (0.0, 1.0), "restitution": (0.05, 1.0),
+               "pour_friction": (0.0, 2.0)}  # pour_friction: the preparation's, at most the friction
 TEST_FIELDS = {
     "pile": ("pile.json", ("angle_deg", "bulk_density")),
     "packing": ("packing.json", ("phi_poured", "phi_rocked", "bulk_density_poured", "bulk_density_rocked")),
@@ -54,7 +55,7 @@ TEST_FIELDS = {
 }
 TEST_OPTIONS = {  # keywords of each test's params function a spec may set
     "pile": {"cylinder_d": (2.0, 20.0)},
-    "packing": {"cylinder_d": (2.0, 20.0), "rock_deg": (0.0, 45.0), "rock_hz": (0.1, 20.0), "rock_cycles": (1, 50)},
+    "packing": {"cylinder_d": (2.0, 20.0), "rock_deg": (0.0, 45.0), "rock_hz": (0.1, 20.0), "rock_cycles": (0, 50)},
     "shear": {"cell_d": (3.0, 30.0), "height_d": (3.0, 40.0), "strain": (0.1, 10.0), "inertial": (1e-5, 0.1)},
     "drop": {"drop_d": (1.0, 50.0)},
 }
@@ -177,6 +178,8 @@ def parse_calibration_spec(data: dict, source: str = "") -> CalibrationSpec:
 def candidate(spec: CalibrationSpec, x) -> object:
     """The material at a point x in [0, 1]^n of the free parameters."""
     values = {k: float(lo + float(xi) * (hi - lo)) for (k, lo, hi), xi in zip(spec.free, x)}
+    if "pour_friction" in values:  # a preparation: never rougher than the grains it prepares
+        values["pour_friction"] = min(values["pour_friction"], values.get("friction", spec.material.friction))
     return dataclasses.replace(spec.material, **values)
 
 
@@ -273,7 +276,8 @@ def calibrate(spec: CalibrationSpec, root: Path, jobs: int = 2, log=print) -> di
     cdir.mkdir(parents=True, exist_ok=True)
     n = len(spec.free)
     x0 = [0.5] * n
-    start = [(getattr(spec.material, k) - lo) / (hi - lo) for k, lo, hi in spec.free]
+    start = [0.5 if getattr(spec.material, k) is None else (getattr(spec.material, k) - lo) / (hi - lo)
+             for k, lo, hi in spec.free]  # (None: a preparation the material does not have yet)
     if all(0.0 <= s <= 1.0 for s in start):
         x0 = start  # from the material as catalogued, where it lies within the bounds
     es = cma.CMAEvolutionStrategy(x0, spec.sigma0, {"seed": 1, "popsize": spec.popsize, "bounds": [0, 1],
