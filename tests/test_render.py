@@ -90,3 +90,19 @@ def test_pour_friction_lowers_the_grain_friction_while_pouring_and_restores_it()
     # a dense pour is another bed
     assert loose.to_dict()["pour_friction"] is None and dense.to_dict()["pour_friction"] == 0.1
     assert name_of(loose, "v") != name_of(dense, "v")
+
+
+def test_a_material_with_its_own_preparation_pours_every_bed_with_it_unless_the_spec_says_otherwise():
+    import dataclasses
+
+    from campaign.core import catalog
+    from campaign.core.plan import make_plan
+    from campaign.core.spec import parse_spec
+
+    base = {"name": "p", "bed": {"material": "glass-beads", "container": "pvc-bucket"},
+            "sweep": {"impactor": ["bronze-disk-1.0"], "v_c": [1.0]}}
+    spec = parse_spec(base)
+    prepared = dataclasses.replace(spec, material=dataclasses.replace(spec.material, pour_friction=0.05))
+    assert make_plan(prepared, "v").beds[0].params.pour_friction == 0.05  # the material's preparation
+    assert make_plan(dataclasses.replace(prepared, pour_friction=0.2), "v").beds[0].params.pour_friction == 0.2
+    assert catalog.MATERIALS["glass-beads"].pour_friction is None  # the catalogued beads: a plain pour

@@ -96,7 +96,8 @@ class BedParams:
     min_settle_steps: int
     max_settle_steps: int
     n_grains_estimate: int
-    pour_friction: float | None = None  # grain-grain friction while pouring, then the material's (None: the material's)
+    pour_friction: float | None = None  # grain-grain friction while pouring, then the material's (None: the
+    # material's own preparation: its pour_friction if it has one, as a calibrated material does)
     resettle_steps: int = 0  # steps to settle again once the friction is restored
 
     kind = "bed"
@@ -191,6 +192,7 @@ def primes_for(seed: int, count: int = 12) -> tuple[int, ...]:
 def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_real: bool, top_clearance: float,
                fid: Fidelity, seed: int) -> BedParams:
     mat = spec.material
+    pour = spec.pour_friction if spec.pour_friction is not None else mat.pour_friction
     d_max = scene.d_max
     insert_radius = radius - 0.5 * d_max
     mass = mat.bulk_density * math.pi * radius**2 * depth
@@ -218,8 +220,8 @@ def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_re
         min_settle_steps=min_steps, max_settle_steps=max_steps,
         n_grains_estimate=int(round(mat.packing_fraction * math.pi * radius**2 * depth
                                     / sum(f * math.pi / 6 * d**3 for d, f in scene.grain_bins))),
-        pour_friction=spec.pour_friction,
-        resettle_steps=(10 * check_every if spec.pour_friction is not None else 0),
+        pour_friction=pour,
+        resettle_steps=(10 * check_every if pour is not None else 0),
     )
 
 

@@ -288,7 +288,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
 
         material = replace(material, youngs_modulus=_number("bed.youngs_modulus", bed["youngs_modulus"],
                                                             *DEM_MODULUS_RANGE, src))
-    pour_friction = material.pour_friction  # a calibrated material carries its preparation
+    pour_friction = None  # (None: the material's own preparation, campaign.core.plan.bed_params)
     if "pour_friction" in bed:
         pour_friction = _number("bed.pour_friction", bed["pour_friction"], 0.0, material.friction, src, lo_open=False)
 
