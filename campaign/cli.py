@@ -226,12 +226,19 @@ def cmd_calibrate_material(args) -> int:
 
 def cmd_scorecard(args) -> int:
     import shlex
+    import time
+
+    import pandas as pd
 
     from .core import catalog
     from .core.spec import _entry, _inline_material
     from .execution.runner import find_runs_root
-    from .science.scorecard import markdown, paper_specs, score
+    from .science.scorecard import _base, markdown, merge, paper_specs, score
 
+    if args.update and not args.out:
+        from .errors import SpecError
+
+        raise SpecError("--update", True, "needs --out PREFIX (the scorecard to grow)")
     scene = {}
     for item in args.scene or ():
         key, _, value = item.partition("=")
@@ -256,9 +263,20 @@ def cmd_scorecard(args) -> int:
         targets += tuple(material.calibration.get("paper_targets", ()))
     df = score(specs, root, targets)
     cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
+    from .execution.runner import git_commit
+
+    df = df.assign(command=cmd, commit=git_commit() or "unknown", date=time.strftime("%Y-%m-%d"))
     note = (f"Scorecard: the paper's numbers and claims beside the DEM's. Made by `{cmd}`; "
             f"level {args.level or 'as each spec says'}" + (f", scene {scene}" if scene else "")
             + (f", material {material.id}" if material is not None else "") + ".")
+    if args.update:
+        old_csv = Path(args.out).with_suffix(".csv")
+        old = pd.read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
+        df = merge(old, df, {_base(s.name) for s in specs})
+        note = ("Scorecard: the paper's numbers and claims beside the DEM's, grown campaign by campaign with "
+                "`campaign scorecard --update` (each row's command, commit and date below)"
+                + (f"; this part: level {args.level or 'as each spec says'}" if args.level else "")
+                + (f", material {material.id}" if material is not None else "") + ".")
     text = markdown(df, note)
     if args.out:
         out = Path(args.out)
@@ -661,6 +679,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-j", "--jobs", type=int, default=2, help="LIGGGHTS processes at once, with --run")
     p.add_argument("--runs", default=None, help="runs folder (default: $CAMPAIGN_RUNS, else the project's runs/)")
     p.add_argument("--out", default=None, help="also write OUT.md and OUT.csv, e.g. bench/results/scorecard")
+    p.add_argument("--update", action="store_true",
+                   help="with --out: replace only the rows of these campaigns in OUT.csv, keep the others")
     p = spec_cmd("gc", cmd_gc, "list (or remove) run folders that no case of the spec owns")
     p.add_argument("--remove", action="store_true", help="remove them (otherwise only list)")
     p = cmd("exec-run", cmd_exec_run, "run one prepared run folder (what a batch task does)")

@@ -272,3 +272,30 @@ def test_the_scorecard_scores_paper_numbers_and_keeps_targets_apart():
 
     with pytest.raises(SpecError, match="scene.wall_fcator"):
         paper_specs("draft", {"wall_fcator": 6})
+
+
+def test_a_scorecard_grown_by_parts_replaces_only_the_rows_of_the_campaigns_scored_again():
+    import pandas as pd
+
+    from campaign.science.scorecard import _row, markdown, merge
+
+    def rows(cmd, commit, *made):
+        return pd.DataFrame([_row("Fig. 2", q, k, v, 0.001, c) for q, k, v, c in made]).assign(
+            command=cmd, commit=commit, date="2026-12-17")
+
+    old = rows("campaign scorecard --campaigns x", "aaaa",
+               ("slope", "fig2_slope", 0.010, "paper-fig2--draft"),
+               ("ratio", "container_slope_ratio", 1.1, "paper-fig5-28cm--draft / paper-fig5-14.6cm--draft"),
+               ("alpha", "disk_alpha", 0.03, "paper-fig6-disk--draft"))
+    new = rows("campaign scorecard --campaigns y", "bbbb", ("slope", "fig2_slope", 0.018, "paper-fig2--draft-glass"),
+               ("ratio", "container_slope_ratio", 1.3, "paper-fig5-28cm--draft / paper-fig5-14.6cm--draft"))
+    got = merge(old, new, {"paper-fig2", "paper-fig5-28cm", "paper-fig5-14.6cm"})
+    assert sorted(got["quantity"]) == ["alpha", "ratio", "slope"]  # each row once
+    assert got.set_index("quantity")["dem"].to_dict() == {"alpha": 0.03, "ratio": 1.3, "slope": 0.018}
+    assert got.set_index("quantity")["commit"].to_dict() == {"alpha": "aaaa", "ratio": "bbbb", "slope": "bbbb"}
+    partial = merge(old, new.iloc[:1], {"paper-fig2"})  # fig5 not scored again: its ratio stays
+    assert partial.set_index("quantity")["dem"].to_dict() == {"alpha": 0.03, "ratio": 1.1, "slope": 0.018}
+    text = markdown(got, "note")
+    assert "`campaign scorecard --campaigns x` at commit `aaaa`, 2026-12-17: 1 row(s) of paper-fig6-disk" in text
+    assert "`campaign scorecard --campaigns y` at commit `bbbb`" in text
+    assert merge(pd.DataFrame(), new, {"paper-fig2"}).equals(new)

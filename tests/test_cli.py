@@ -190,3 +190,8 @@ def test_scorecard_of_some_campaigns_reads_only_those_and_names_the_allowed_ones
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert "--campaigns = 'fig2'" in bad.stderr and "fig2-bronze-depth" in bad.stderr
     assert not (tmp_path / "runs").exists()  # a read writes nothing
+    lone = campaign_cli("scorecard", "--update", "--runs", tmp_path / "runs")
+    assert lone.returncode == 2 and lone.stderr.count("\n") == 1 and "--update" in lone.stderr and "--out" in lone.stderr
+    grown = campaign_cli("scorecard", "--campaigns", "fig2-bronze-depth", "--runs", tmp_path / "runs", "--update",
+                         "--out", tmp_path / "sc", check=True)
+    assert "Rows made by:" in grown.stdout and (tmp_path / "sc.csv").exists() and (tmp_path / "sc.md").exists()

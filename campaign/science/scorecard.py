@@ -167,6 +167,34 @@ def _container_ratio(frames: dict, A):
     return r, e if math.isfinite(e) else math.nan
 
 
+def campaigns_of(row_campaign: str) -> set[str]:
+    """The base names of the campaigns a row was scored from ('a / b' for a row of two)."""
+    return {_base(c.strip()) for c in str(row_campaign).split(" / ") if c.strip()}
+
+
+def merge(old: pd.DataFrame, new: pd.DataFrame, scored: set[str]) -> pd.DataFrame:
+    """A scorecard grown by parts: ``new`` (scored from the campaigns ``scored``, base names) replaces
+    every row of ``old`` that came from any of them; the other rows of ``old`` stay as they were, each
+    with the command, commit and date that made it."""
+    if old.empty:
+        return new.reset_index(drop=True)
+    stale = old["campaign"].map(lambda c: bool(campaigns_of(c) & scored))
+    stale |= old["key"].isin(set(new["key"])) & old["campaign"].isin(set(new["campaign"]))
+    keep = old[~stale]
+    return pd.concat([keep, new], ignore_index=True) if len(keep) else new.reset_index(drop=True)
+
+
+def provenance_lines(df: pd.DataFrame) -> list[str]:
+    """One line per (command, commit, date) that made rows of the scorecard."""
+    if not {"command", "commit", "date"} <= set(df.columns):
+        return []
+    out = []
+    for (cmd, commit, date), sub in df.groupby(["command", "commit", "date"], sort=False):
+        names = sorted(set().union(*(campaigns_of(c) for c in sub["campaign"])))
+        out.append(f"- `{cmd}` at commit `{str(commit)[:12]}`, {date}: {len(sub)} row(s) of {', '.join(names)}")
+    return out
+
+
 def markdown(df: pd.DataFrame, title_note: str = "") -> str:
     """The scorecard as markdown: targets first and apart, then the held-out rest; a summary of each."""
     def fmt(v, e=math.nan):
@@ -179,6 +207,9 @@ def markdown(df: pd.DataFrame, title_note: str = "") -> str:
         return _pm(float(v), float(e)) if math.isfinite(e) else f"{v:.3g}"
 
     lines = [title_note] if title_note else []
+    made = provenance_lines(df)
+    if made:
+        lines += ["", "Rows made by:", *made]
     for role in ("target", "held-out"):
         sub = df[df.role == role]
         if sub.empty:
