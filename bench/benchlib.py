@@ -87,3 +87,74 @@ def write_md(path: Path, title: str, body: str) -> Path:
     """A results markdown file that starts with what made it (``header``)."""
     Path(path).write_text(header(title) + "\n" + body.rstrip("\n") + "\n")
     return path
+
+
+# ------------------------------------------------------------------ rows that outlive their run folders
+
+def case_key(impact_params, bed_params) -> str:
+    """A short digest of what an impact is, whatever the LIGGGHTS version or machine that runs it: the
+    impact's and its bed's parameters (``campaign.outputs.gather``'s key, by which results select runs)."""
+    import hashlib
+
+    from campaign.outputs.gather import _key
+
+    return hashlib.sha256(_key(impact_params.to_dict(), bed_params.to_dict()).encode()).hexdigest()[:16]
+
+
+def planned_case_keys(spec) -> dict[tuple[float, int], str]:
+    """(v_c, seed) -> case_key of every impact a spec plans (one impactor and g_eff a spec, as a study's)."""
+    from campaign.core.plan import make_plan
+
+    plan = make_plan(spec, "any")
+    out = {}
+    for b in plan.beds:
+        for k in b.impacts:
+            pi = plan.impacts[k]
+            coords = (round(float(pi.case.v_c), 6), int(pi.case.seed))
+            if coords in out:
+                raise ValueError(f"{spec.name}: two impacts at v_c {coords[0]} seed {coords[1]}")
+            out[coords] = case_key(pi.params, b.params)
+    return out
+
+
+def keep_committed(fresh, committed_csv: Path, planned: dict[tuple, str], coords: list[str],
+                   legacy: bool = False):
+    """The fresh rows (of runs on disk) plus the committed rows of planned cases that are not on disk now
+    (a later session on a new machine keeps what an earlier one measured; each row says its commit, host and
+    date).  A committed row stands for a case only if its ``case_key`` is the case's as planned now (the same
+    impact and bed parameters); with ``legacy``, a row written before rows had keys stands for the case at
+    its coordinates (valid only while the points' definitions are those that measured them)."""
+    import pandas as pd
+
+    def coord(r):
+        return tuple(round(float(r[c]), 6) if c == "v_c" else (int(r[c]) if c == "seed" else str(r[c]))
+                     for c in coords)
+
+    have = {coord(r) for _, r in fresh.iterrows()} if len(fresh) else set()
+    if not Path(committed_csv).exists():
+        return fresh
+    old = pd.read_csv(committed_csv, dtype={"value": str})
+    if not set(coords) <= set(old.columns):
+        return fresh
+    kept = []
+    for _, r in old.iterrows():
+        c = coord(r)
+        key = planned.get(c)
+        if key is None or c in have:
+            continue
+        rk = r.get("case_key")
+        if (isinstance(rk, str) and rk == key) or (legacy and not isinstance(rk, str)):
+            kept.append({**r.to_dict(), "case_key": key})
+            have.add(c)
+    if not kept:
+        return fresh
+    return pd.concat([fresh, pd.DataFrame(kept)], ignore_index=True) if len(fresh) else pd.DataFrame(kept)
+
+
+def rows_made_by(df) -> str:
+    """A line saying which commits and dates measured the rows of a report grown across sessions."""
+    if df.empty or not {"commit", "date"} <= set(df.columns):
+        return ""
+    parts = [f"{n} at `{str(c)[:12]}` ({d})" for (c, d), n in df.groupby(["commit", "date"], sort=False).size().items()]
+    return ("Rows: " + "; ".join(parts) + " (the commit and date each row was collected from its runs; a row whose "
+            "runs are no longer on disk is kept from the committed CSV while its case is planned unchanged).\n")

@@ -210,8 +210,11 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
 
     prov = benchlib.provenance()
     rows = []
+    planned = {}  # (study, subject, value, seed, v_c) -> case_key
     for ax, subject, value, data in points(studies, subjects, grain_wall):
         spec = parse_spec(data, source="bench/convergence.py")
+        keys = benchlib.planned_case_keys(spec)
+        planned.update({(ax.name, subject, str(value), seed, v): k for (v, seed), k in keys.items()})
         df = campaign.results(spec, root)
         if df.empty:
             continue
@@ -227,8 +230,11 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
                          **{q: r[q] for q in QUANTITIES}, "flags": r["flags"] if isinstance(r["flags"], str) else "",
                          "impact_core_s": imp["core_seconds"], "bed_core_s": bed["core_seconds"],
                          "core_s": imp["core_seconds"] + bed["core_seconds"] / n_share,
-                         **prov})
-    return pd.DataFrame(rows)
+                         "case_key": keys.get((round(float(r["v_c"]), 6), int(r["seed"]))), **prov})
+    # what earlier sessions measured and committed, for the points whose runs are not on this disk
+    # (legacy: rows of 2026-12-15 and before carry no case_key; the points have not changed since)
+    return benchlib.keep_committed(pd.DataFrame(rows), benchlib.RESULTS / "convergence.csv", planned,
+                                   ["study", "subject", "value", "seed", "v_c"], legacy=True)
 
 
 def _bed_of(run_dir: Path) -> str:
@@ -542,7 +548,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path) -> str:
              "against the first (the draft value); converged = the last two points agree within twice their "
              "combined standard error. Extrapolation: q = q_inf + A h^p through the points (h = 1/value or "
              "value, -> 0 converged), p fitted; a guide, not a measurement, and said only where three points "
-             "exist.\n"]
+             "exist.\n", benchlib.rows_made_by(df)]
     for name in ORDER:
         if name not in set(summ.study):
             continue

@@ -45,6 +45,7 @@ HELD_V = (2.0, 4.0)
 SEEDS = (1, 2)
 IMPACTOR = "bronze-sphere-1.9"
 NAME = "ladder"
+RUN_ROWS = benchlib.RESULTS / "ladder_runs.csv"  # one row a run, each with its case_key and provenance
 
 
 def level_spec(level: str, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> dict:
@@ -111,7 +112,10 @@ def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.Data
     from campaign.execution.store import read_meta
 
     rows = []
+    planned = {}  # (level, v_c, seed) -> case_key
     for lv, spec in specs(levels, speeds, seeds).items():
+        keys = benchlib.planned_case_keys(spec)
+        planned.update({(lv, v, seed): k for (v, seed), k in keys.items()})
         df = campaign.results(spec, root)
         if df.empty:
             continue
@@ -125,8 +129,10 @@ def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.Data
                          "flags": r["flags"] if isinstance(r["flags"], str) else "",
                          "core_s": imp["core_seconds"] + bed["core_seconds"] / served[beds[r["run"]]],
                          "impact_psteps_per_core_s": imp["particle_steps_per_core_second"],
-                         **{q: r[q] for q in QUANTITIES}, **benchlib.provenance()})
-    return pd.DataFrame(rows)
+                         **{q: r[q] for q in QUANTITIES},
+                         "case_key": keys.get((round(float(r["v_c"]), 6), int(r["seed"]))), **benchlib.provenance()})
+    # the runs an earlier session measured and committed (ladder_runs.csv), for cases not on this disk
+    return benchlib.keep_committed(pd.DataFrame(rows), RUN_ROWS, planned, ["level", "v_c", "seed"])
 
 
 def errors(df: pd.DataFrame) -> pd.DataFrame:
@@ -217,9 +223,12 @@ def flag_summary(rows: pd.DataFrame) -> str:
     return "; ".join(f"{f} ({', '.join(v)} m/s)" for f, v in seen.items()) or "-"
 
 
-def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None) -> str:
-    """The ladder's markdown; ``passed``: the corrections' per-quantity validation (``validated(held)``)."""
+def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None,
+           rows: pd.DataFrame | None = None) -> str:
+    """The ladder's markdown; ``passed``: the corrections' per-quantity validation (``validated(held)``);
+    ``rows``: the per-run rows (their provenance is listed)."""
     lines = [benchlib.header("Speed against error: the fidelity ladder against the converged reference"),
+             benchlib.rows_made_by(rows if rows is not None else pd.DataFrame()),
              f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in sorted(set(agg.v_c)))} m/s, "
              f"{int(agg.n.max())} replicate bed(s) each. Reference: the draft scene with {convergence.REFERENCE} (converged "
              "along each axis but the grain size, bench/results/convergence.md). Errors: level mean over seeds "
@@ -456,11 +465,12 @@ def main() -> int:
 
         rate = float(df[df.level == "reference"].impact_psteps_per_core_s.median())
         naive = naive_estimate(Machine.from_env().version(), rate)
+    df.to_csv(RUN_ROWS, index=False)
     agg = errors(df)
     corr, held = corrections(df, args.install_corrections)
     benchlib.write_csv(benchlib.RESULTS / "ladder.csv", agg.to_dict("records"))
     plot(agg, naive, benchlib.RESULTS / "ladder.png")
-    text = report(agg, naive, held, corr["validation"]["validated"] if corr else None)
+    text = report(agg, naive, held, corr["validation"]["validated"] if corr else None, df)
     (benchlib.RESULTS / "ladder.md").write_text(text)
     print(text)
     return 0

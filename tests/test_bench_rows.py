@@ -1,0 +1,44 @@
+"""Result rows that outlive their run folders (bench/benchlib.py): a later session on a new machine keeps
+what an earlier one measured, but only for cases planned with the same parameters."""
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+import benchlib  # noqa: E402
+
+from campaign.core.spec import parse_spec  # noqa: E402
+
+SPEC = {"name": "rows", "fidelity": "tiny", "bed": {"material": "glass-beads", "container": "pvc-bucket"},
+        "sweep": {"impactor": ["steel-sphere-1.3"], "v_c": [1.0, 2.0], "seed": [1, 2]}}
+
+
+def test_planned_case_keys_name_each_impact_by_its_parameters_whatever_the_version():
+    keys = benchlib.planned_case_keys(parse_spec(SPEC))
+    assert sorted(keys) == [(1.0, 1), (1.0, 2), (2.0, 1), (2.0, 2)] and len(set(keys.values())) == 4
+    assert keys == benchlib.planned_case_keys(parse_spec(SPEC))  # stable
+    other = benchlib.planned_case_keys(parse_spec({**SPEC, "scene": {"dt_fraction": 0.1}}))
+    assert not set(other.values()) & set(keys.values())  # another step: other cases
+
+
+def test_committed_rows_stand_only_for_planned_unchanged_cases_not_on_disk(tmp_path):
+    planned = {("a", 1.0, 1): "k1", ("a", 2.0, 1): "k2", ("a", 3.0, 1): "k3", ("a", 4.0, 1): "k4"}
+    coords = ["study", "v_c", "seed"]
+    fresh = pd.DataFrame([{"study": "a", "v_c": 1.0, "seed": 1, "d": 0.5, "case_key": "k1", "commit": "new"}])
+    pd.DataFrame([
+        {"study": "a", "v_c": 1.0, "seed": 1, "d": 9.0, "case_key": "k1", "commit": "old"},  # on disk now: fresh wins
+        {"study": "a", "v_c": 2.0, "seed": 1, "d": 2.0, "case_key": "k2", "commit": "old"},  # kept
+        {"study": "a", "v_c": 3.0, "seed": 1, "d": 3.0, "case_key": "changed", "commit": "old"},  # case changed: out
+        {"study": "b", "v_c": 1.0, "seed": 1, "d": 4.0, "case_key": "k9", "commit": "old"},  # not planned: out
+        {"study": "a", "v_c": 4.0, "seed": 1, "d": 5.0, "case_key": None, "commit": "old"},  # legacy row, no key
+    ]).to_csv(tmp_path / "rows.csv", index=False)
+    got = benchlib.keep_committed(fresh, tmp_path / "rows.csv", planned, coords)
+    assert got.set_index("v_c")["d"].to_dict() == {1.0: 0.5, 2.0: 2.0}
+    assert got.set_index("v_c")["commit"].to_dict() == {1.0: "new", 2.0: "old"}  # each row keeps its provenance
+    with_legacy = benchlib.keep_committed(fresh, tmp_path / "rows.csv", planned, coords, legacy=True)
+    assert with_legacy.set_index("v_c")["d"].to_dict() == {1.0: 0.5, 2.0: 2.0, 4.0: 5.0}
+    assert with_legacy.set_index("v_c").loc[4.0, "case_key"] == "k4"  # blessed with the key planned now
+    assert benchlib.keep_committed(fresh, tmp_path / "none.csv", planned, coords).equals(fresh)
+    assert "1 at `new` (" in benchlib.rows_made_by(got.assign(date="2026-12-17"))
