@@ -262,6 +262,10 @@ def cmd_scorecard(args) -> int:
     if material is not None and getattr(material, "calibration", None):
         targets += tuple(material.calibration.get("paper_targets", ()))
     df = score(specs, root, targets)
+    if material is not None and getattr(material, "calibration", None):
+        from .science.scorecard import calibration_rows
+
+        df = pd.concat([pd.DataFrame(calibration_rows(material)), df], ignore_index=True)
     cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
     from .execution.runner import git_commit
 

@@ -299,3 +299,25 @@ def test_a_scorecard_grown_by_parts_replaces_only_the_rows_of_the_campaigns_scor
     assert "`campaign scorecard --campaigns x` at commit `aaaa`, 2026-12-17: 1 row(s) of paper-fig6-disk" in text
     assert "`campaign scorecard --campaigns y` at commit `bbbb`" in text
     assert merge(pd.DataFrame(), new, {"paper-fig2"}).equals(new)
+
+
+def test_a_calibrated_materials_targets_are_scored_apart_on_its_fresh_seeds():
+    import dataclasses
+
+    from campaign.core import catalog
+    from campaign.science.scorecard import calibration_rows
+
+    cal = {"name": "cal-x", "targets": [
+        {"name": "repose", "test": "pile", "field": "angle_deg", "value": 23.0, "tolerance": 1.5,
+         "source": "Goldman & Umbanhowar 2008, Table I", "pressure": None},
+        {"name": "bounce", "test": "drop", "field": "restitution", "value": 0.92, "tolerance": 0.03,
+         "source": "lead: Ding et al.", "pressure": None}],
+        "validation": {"targets": {"repose": {"mean": 21.0, "sd": 0.5, "n": 3, "values": [20.5, 21.0, 21.5]},
+                                   "bounce": {"mean": 0.91, "sd": None, "n": 1, "values": [0.91]}}}}
+    mat = dataclasses.replace(catalog.MATERIALS["glass-beads"], id="glass-x", calibration=cal)
+    rows = {r["key"]: r for r in calibration_rows(mat)}
+    assert rows["calibration:repose"]["pass"] is False and rows["calibration:bounce"]["pass"] is True
+    assert rows["calibration:repose"]["figure"] == "Table I" and rows["calibration:bounce"]["figure"] == "bulk (lead)"
+    assert all(r["role"] == "target" for r in rows.values())
+    assert abs(rows["calibration:repose"]["error"] - 0.5 / 3**0.5) < 1e-12
+    assert calibration_rows(catalog.MATERIALS["glass-beads"]) == []  # not calibrated: nothing to set apart

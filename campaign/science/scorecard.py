@@ -137,6 +137,25 @@ def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
     return out
 
 
+def calibration_rows(material) -> list[dict]:
+    """The targets a calibrated material was fitted to (its record), scored apart: the value reached on the
+    calibration's fresh validation seeds against the target within the calibration's own tolerance."""
+    cal = getattr(material, "calibration", None) or {}
+    got = (cal.get("validation") or {}).get("targets", {})
+    rows = []
+    for t in cal.get("targets", ()):
+        v = got.get(t["name"], {})
+        mean, sd, n = v.get("mean"), v.get("sd"), v.get("n", 0)
+        se = sd / math.sqrt(n) if sd is not None and n else math.nan
+        ok = None if mean is None else abs(mean - t["value"]) <= t["tolerance"]
+        rows.append({"figure": "Table I" if "Table I" in t["source"] else "bulk (lead)",
+                     "quantity": f"{t['name']}: {t['test']} {t['field']} ({material.id}, fresh seeds)",
+                     "paper": t["value"], "unit": "", "dem": math.nan if mean is None else mean, "error": se,
+                     "tolerance": f"+-{t['tolerance']:g}", "pass": ok, "role": "target",
+                     "campaign": f"calibration {cal.get('name', '')}", "key": f"calibration:{t['name']}"})
+    return rows
+
+
 def _t0_prefactor(an, x_col: str, k: float, unit: float):
     """A of t_0 = A x^k with the paper's k, the mean over the impactors of t_0 / x^k (x in the paper's unit)."""
     vals = []
