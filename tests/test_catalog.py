@@ -6,7 +6,8 @@ from campaign.core import catalog
 
 
 def test_tables_complete():
-    assert set(catalog.MATERIALS) == {"glass-beads", "aluminum-shot", "millet-seed", "bronze-spheres"}
+    assert set(catalog.MATERIALS) == {"glass-beads", "aluminum-shot", "millet-seed", "bronze-spheres",
+                                      "glass-beads-bulk"}  # the last: calibrated (campaign/core/calibrated/)
     steel = [i for i in catalog.IMPACTORS.values() if i.id.startswith("steel-sphere")]
     assert len(steel) == 9
     assert {c.id for c in catalog.CONTAINERS.values()} >= {"cardboard-barrel", "pvc-bucket", "aluminum-pot",
@@ -61,3 +62,17 @@ def test_unknown_id_names_the_choices():
 
     with pytest.raises(SpecError, match="allowed: .*glass-beads"):
         catalog.lookup(catalog.MATERIALS, "sand", "bed.material")
+
+
+def test_the_calibrated_beads_are_an_entry_with_their_provenance_and_preparation():
+    cal = catalog.MATERIALS["glass-beads-bulk"]
+    base = catalog.MATERIALS["glass-beads"]
+    assert cal.calibration["from"] == "glass-beads" and base.calibration is None  # the beads as they were stay
+    assert (cal.d_min, cal.d_max, cal.bulk_density) == (base.d_min, base.d_max, base.bulk_density)
+    rec = cal.calibration
+    assert {t["name"] for t in rec["targets"]} == {"repose", "density", "critical_friction", "bounce"}
+    assert rec["paper_targets"] == [] and len(rec["evaluations"]) == 36 and rec["commit"]
+    assert all(rec["validation"]["targets"][t]["n"] >= 1 for t in ("repose", "density", "critical_friction", "bounce"))
+    assert 0.0 <= cal.pour_friction <= cal.friction  # the beds' preparation is part of the material
+    for field in ("friction", "rolling_friction", "restitution", "pour_friction"):
+        assert getattr(cal, field) == rec["best"]["params"][field]
