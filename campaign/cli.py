@@ -101,7 +101,9 @@ def cmd_plan(args) -> int:
                   f"bed r {r['bed_radius'] * 100:.1f} cm{' (real wall)' if r['wall_is_real'] else ''} x "
                   f"{r['bed_depth'] * 100:.1f} cm{' (real fill)' if r['bottom_is_real'] else ''}, "
                   f"dt {r['timestep']:.2e} s ({r['dt_fraction']:g} of min(T_R {r['rayleigh_time']:.2e}, "
-                  f"T_H {min(r['hertz_time_gg'], r['hertz_time_gi']):.2e})), cap {r['duration_cap'] * 1e3:.0f} ms = "
+                  f"T_H {min(r['hertz_time_gg'], r['hertz_time_gi']):.2e}))"
+                  + (f", contacts x{r['stiffening']:.3g} stiffer than the bed's (fast impact)" if r['stiffening'] != 1.0 else "")
+                  + f", cap {r['duration_cap'] * 1e3:.0f} ms = "
                   f"{r['impact_steps']} steps (early stop at rest), skin {r['skin'] * 1e3:.2f} mm (neighbour check "
                   f"every step), output every {r['output_every']} steps, d_pred {r['predicted_depth'] * 100:.1f} cm, "
                   f"t0_pred {r['predicted_t0'] * 1e3:.0f} ms, "

@@ -195,3 +195,29 @@ def test_a_campaign_s_beds_hold_no_case_in_a_bed_more_than_twice_its_own():
         assert max(vols) <= spec.bed_share_ratio * min(vols)
         shared = plan.impacts[bed.impacts[0]].scene
         assert shared.bed_radius == max(s.bed_radius for s in own) and shared.bed_depth == max(s.bed_depth for s in own)
+
+
+def test_fast_impacts_run_stiffer_contacts_on_the_same_bed_unless_the_spec_states_the_modulus():
+    from campaign.core.plan import make_plan
+    from campaign.core.scene import STIFFEN_ABOVE, impact_stiffening
+    from campaign.core.spec import parse_spec
+
+    draft = FIDELITY["draft"]
+    assert impact_stiffening(STIFFEN_ABOVE, draft) == 1.0
+    assert impact_stiffening(2 * STIFFEN_ABOVE, draft) == pytest.approx(4.0)  # v_c^2 / E held
+    assert impact_stiffening(9.0, FIDELITY["tiny"]) == 1.0  # the test level keeps its modulus
+    base = {"name": "s", "bed": {"material": "glass-beads", "container": "pvc-bucket", "share_ratio": 1e12},
+            "sweep": {"impactor": ["bronze-sphere-1.9"], "v_c": [STIFFEN_ABOVE, 5.0]}}
+    slow, fast = make_plan(parse_spec(base), "v").impacts
+    assert slow.params.bed_dir == fast.params.bed_dir  # one bed, settled at the level's modulus
+    factor = (5.0 / STIFFEN_ABOVE) ** 2
+    assert fast.scene.stiffening == pytest.approx(factor)
+    for E_slow, E_fast in zip(slow.params.contacts.youngs, fast.params.contacts.youngs):  # grains, impactor, wall
+        assert E_fast == pytest.approx(factor * E_slow)
+    assert fast.params.timestep == pytest.approx(slow.params.timestep / factor**0.5, rel=0.01)
+    assert fast.scene.rayleigh_time_bed == slow.scene.rayleigh_time_bed
+    stated = {**base, "bed": {**base["bed"], "youngs_modulus": 2e8}}
+    slow, fast = make_plan(parse_spec(stated), "v").impacts
+    assert fast.params.contacts.youngs == slow.params.contacts.youngs and fast.scene.stiffening == 1.0
+    never = make_plan(parse_spec({**base, "scene": {"stiffen_above": 0.0}}), "v").impacts[1]
+    assert never.scene.stiffening == 1.0

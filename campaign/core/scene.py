@@ -26,6 +26,12 @@ from .paper import depth_scaling, t0_scaling
 G_EARTH = 9.81
 
 
+# Above this impact speed (m/s) draft and above stiffen an impact's contacts (impact_stiffening).  From the
+# overlaps measured at 2e8 Pa: Fig. 2's sphere reaches 10.2 % (glass-beads, the demo) and 10.7 %
+# (glass-beads-bulk) of the smallest grain radius at 4 m/s, and 12.7 % and 20.3 % at 5 m/s (limit 15 %).
+STIFFEN_ABOVE = 4.0
+
+
 @dataclass(frozen=True)
 class Fidelity:
     """A named level of the scene model: every choice that trades cost for accuracy."""
@@ -47,6 +53,7 @@ class Fidelity:
     wall_depth_factor: float = 0.0  # and the impactor-wall gap at least this * the predicted depth (0: R only)
     active_depth_factor: float = 0.0  # freeze grains deeper than predicted d + this * R (0: none)
     youngs_modulus: float = 0.0  # Pa: the grains' DEM modulus at this level (0: the material's), see level_material
+    stiffen_above: float = 0.0  # m/s: faster impacts run with contacts stiffened as v_c^2 (0: never), see impact_stiffening
 
 
     def to_dict(self) -> dict:
@@ -68,7 +75,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.01, rest_speed_fraction=0.02,
             description="laptop level: R/d = 4.5, wall at 3R and at least 0.6 x the predicted depth from the impactor, bottom 2R below the predicted depth, dt = 0.25 T_min, settled to 1e-6 m g d, 2e8 Pa, 6 size bins, 5120 mesh faces",
             wall_depth_factor=0.6,
-            youngs_modulus=2e8,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
         ),
         Fidelity(
             name="standard", r_over_d=4.5, n_size_bins=6, wall_factor=4.5, bottom_factor=3.0,
@@ -76,7 +83,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
             description="workstation level: draft's grains (R/d = 4.5) and time step in the domain the convergence study priced within ~2 % in d: wall at 4.5R and 0.9 x the predicted depth, bottom 3R below it",
             wall_depth_factor=0.9,
-            youngs_modulus=2e8,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
         ),
         Fidelity(
             name="fine", r_over_d=6.0, n_size_bins=6, wall_factor=4.5, bottom_factor=3.0,
@@ -84,7 +91,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
             description="standard's domain with finer grains (R/d = 6, an axis that does not converge in reach): wall at 4.5R and 0.9 x the predicted depth, bottom 3R, dt = 0.15 T_min",
             wall_depth_factor=0.9,
-            youngs_modulus=2e8,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
         ),
         Fidelity(
             name="reference", r_over_d=6.5, n_size_bins=6, wall_factor=5.0, bottom_factor=3.0,
@@ -92,7 +99,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.02, rest_speed_fraction=0.02,
             description="the finest level that runs on 2 cores (~250k grains); not the converged reference scene of bench/convergence.py",
             wall_depth_factor=1.0,
-            youngs_modulus=2e8,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
         ),
         Fidelity(
             name="cluster", r_over_d=9.0, n_size_bins=6, wall_factor=6.0, bottom_factor=3.5,
@@ -100,7 +107,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.5, rest_time=0.02, rest_speed_fraction=0.02,
             description="cluster level: R/d = 9, wall at 6R, bottom 3.5R, dt = 0.1 T_min (~1M grains)",
             wall_depth_factor=1.0,
-            youngs_modulus=2e8,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
         ),
     ]
 }
@@ -121,6 +128,30 @@ def level_material(material: Material, fid: Fidelity) -> Material:
 
         return replace(material, youngs_modulus=fid.youngs_modulus)
     return material
+
+
+def impact_stiffening(v_c: float, fid: Fidelity) -> float:
+    """The factor on every DEM modulus of an impact (grains, impactor, wall alike) at v_c: 1 up to the
+    level's ``stiffen_above`` speed, (v_c / stiffen_above)^2 above it.  A grain's overlap depends on the
+    speed and the stiffness only through rho v^2 / E (Hertz: struck at v, delta / r ~ (rho v^2 / E)^(2/5);
+    pressed in a force chain by the impactor's rho_g v^2 drag, ~ (rho v^2 / E)^(2/3)), so holding v^2 / E at
+    its value at ``stiffen_above`` holds the overlap where it was measured under the limit.  The bed is
+    settled at the level's modulus and shared; only the impact runs stiffer, with the step that needs
+    (~ E^(-1/2): x1.25 the steps at 5 m/s).  The modulus study (bench/results/convergence.md) found d and
+    t_c within 1-4 % between 2e8 and 1e9 Pa, so the stiffer contacts move the result toward converged."""
+    if not fid.stiffen_above or v_c <= fid.stiffen_above:
+        return 1.0
+    return (v_c / fid.stiffen_above) ** 2
+
+
+def impact_material(material: Material, v_c: float, fid: Fidelity) -> Material:
+    """The material as an impact at v_c simulates it (its contacts stiffened by ``impact_stiffening``)."""
+    factor = impact_stiffening(v_c, fid)
+    if factor == 1.0:
+        return material
+    from dataclasses import replace
+
+    return replace(material, youngs_modulus=material.youngs_modulus * factor)
 
 
 @dataclass(frozen=True)
@@ -218,8 +249,10 @@ class Scene:
     wall_is_real: bool  # the container is narrower than the scene would need
     bottom_is_real: bool  # the fill is shallower than the scene would need
     n_grains: int
-    timestep: float
-    rayleigh_time: float
+    timestep: float  # the impact's
+    rayleigh_time: float  # the impact's (its contacts may be stiffer than the bed's: stiffening)
+    rayleigh_time_bed: float  # the bed's, at the level's modulus
+    stiffening: float  # factor on the impact's moduli over the bed's (impact_stiffening)
     hertz_time_gg: float
     hertz_time_gi: float
     dt_fraction: float
@@ -262,13 +295,16 @@ def size_scene(case: Case, fid: Fidelity) -> Scene:
     volume = math.pi * bed_radius**2 * bed_depth
     n_grains = int(round(mat.packing_fraction * volume / mean_grain_volume(bins)))
 
-    E_g, nu_g = mat.youngs_modulus, mat.poisson
+    stiffening = impact_stiffening(case.v_c, fid)
+    mat_impact = impact_material(mat, case.v_c, fid)
+    E_g, nu_g = mat_impact.youngs_modulus, mat.poisson
     from .catalog import SOLIDS
 
     solid = SOLIDS[imp.material]
-    E_i = solid_modulus(solid, mat)
+    E_i = solid_modulus(solid, mat_impact)
     m_small = rho_p * math.pi / 6 * d_min**3
     t_r = rayleigh_time(d_min / 2, rho_p, E_g, nu_g)
+    t_r_bed = rayleigh_time(d_min / 2, rho_p, mat.youngs_modulus, nu_g)
     v_rel = max(case.v_c, 0.1)
     t_gg = hertz_time(m_small, d_min / 2, E_g, nu_g, m_small, d_min / 2, E_g, nu_g, v_rel)
     r_imp = math.inf if imp.shape == "disk" else R
@@ -286,7 +322,8 @@ def size_scene(case: Case, fid: Fidelity) -> Scene:
         fidelity=fid.name, coarse_graining=cg, grain_bins=bins, d_mean=d_mean, d_min=d_min, d_max=d_max,
         grain_density=rho_p, bed_radius=bed_radius, bed_depth=bed_depth,
         wall_is_real=cont.radius < want_radius, bottom_is_real=cont.fill_depth < want_depth,
-        n_grains=n_grains, timestep=dt, rayleigh_time=t_r, hertz_time_gg=t_gg, hertz_time_gi=t_gi,
+        n_grains=n_grains, timestep=dt, rayleigh_time=t_r, rayleigh_time_bed=t_r_bed,
+        stiffening=stiffening, hertz_time_gg=t_gg, hertz_time_gi=t_gi,
         dt_fraction=fid.dt_fraction, skin=0.5 * d_mean, gap=gap, v_start=v_start,
         duration_cap=duration, output_every=output_every, predicted_depth=d_pred, predicted_t0=t0_pred,
         impact_steps=steps, impact_particle_steps=float(steps) * n_grains,

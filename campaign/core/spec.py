@@ -11,14 +11,16 @@ The contract (see README):
     pour_friction = 0.1           # optional: pour with this grain-grain friction, then restore the
                                   # material's (a denser bed, as the paper's rocking; absent: the
                                   # material's own preparation, a loose pour unless it is calibrated)
-    youngs_modulus = 2e8          # optional: the grains' DEM modulus (Pa) instead of the material's
+    youngs_modulus = 2e8          # optional: the grains' DEM modulus (Pa) instead of the material's,
+                                  # for the bed and every impact alike (no stiffening of fast impacts)
     [sweep]                       # the full product of the axes
     impactor = ["bronze-sphere-1.9"]   # ids, or inline {shape, radius, mass, material}
     v_c = [0.5, 1.0, 2.0]         # m/s
     g_eff = [9.81]                # m/s^2
     seed = [1, 2, 3]              # optional: replicate beds, one per seed
     [scene]                       # optional: override the level's r_over_d, wall_factor,
-    r_over_d = 9.0                # bottom_factor, dt_fraction, settle_ke, n_size_bins, mesh_level
+    r_over_d = 9.0                # bottom_factor, dt_fraction, settle_ke, n_size_bins, mesh_level,
+                                  # wall_depth_factor, stiffen_above (0: never stiffen fast impacts)
     [run]                         # optional
     ranks_per_run = 1             # MPI ranks of each LIGGGHTS process
 
@@ -47,8 +49,9 @@ ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]{0,63}$")
 TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output", "scene"}
 # [scene]: overrides of the fidelity level's choices, each within (lo, hi]
 SCENE_RANGES = {"r_over_d": (1.0, 50.0), "wall_factor": (1.0, 20.0), "bottom_factor": (0.5, 20.0),
-                "dt_fraction": (0.01, 0.5), "settle_ke": (1e-8, 1e-2), "wall_depth_factor": (0.0, 5.0)}
-SCENE_CLOSED = {"wall_depth_factor"}  # keys whose range includes its low end (0: off)
+                "dt_fraction": (0.01, 0.5), "settle_ke": (1e-8, 1e-2), "wall_depth_factor": (0.0, 5.0),
+                "stiffen_above": (0.0, 10.0)}
+SCENE_CLOSED = {"wall_depth_factor", "stiffen_above"}  # keys whose range includes its low end (0: off)
 SCENE_INT_RANGES = {"n_size_bins": (1, 12), "mesh_level": (1, 6)}  # integers in [lo, hi]
 OUTPUT_KEYS = {"snapshot_interval"}
 BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction", "youngs_modulus", "share_ratio"}
@@ -89,6 +92,7 @@ class Spec:
     pour_friction: float | None = None  # grain-grain friction while the bed is poured (denser), then restored
     bed_share_ratio: float = BED_SHARE_RATIO  # cases share a bed while their wanted beds are within this in volume
     scene: tuple[tuple[str, float], ...] = ()  # [scene] overrides of the fidelity level, sorted by key
+    stated_modulus: bool = False  # [bed] youngs_modulus given: that modulus for the bed and every impact alike
     description: str = ""
     source: str = ""  # the file it came from, for messages
 
@@ -337,6 +341,7 @@ def parse_spec(data: dict, source: str = "") -> Spec:
     return Spec(name=name, fidelity=fidelity, material=material, container=container, seeds=seeds,
                 impactors=impactors, v_c=v_c, g_eff=g_eff, run=options, snapshot_interval=float(snap), full_width=full_width,
                 pour_friction=pour_friction, bed_share_ratio=float(share_ratio), scene=scene,
+                stated_modulus="youngs_modulus" in bed,
                 description=description, source=source)
 
 
