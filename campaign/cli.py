@@ -235,7 +235,7 @@ def cmd_scorecard(args) -> int:
     from .core import catalog
     from .core.spec import _entry, _inline_material
     from .execution.runner import find_runs_root
-    from .science.scorecard import _base, markdown, merge, paper_specs, score
+    from .science.scorecard import markdown, paper_specs, scorecard
 
     if args.update and not args.out:
         from .errors import SpecError
@@ -261,28 +261,20 @@ def cmd_scorecard(args) -> int:
         for spec in specs:
             run_campaign(spec, root, Machine.from_env(), jobs=args.jobs, live=False)
     targets = tuple(t for t in (args.targets or "").split(",") if t)
-    if material is not None and getattr(material, "calibration", None):
-        targets += tuple(material.calibration.get("paper_targets", ()))
-    df = score(specs, root, targets)
-    if material is not None and getattr(material, "calibration", None):
-        from .science.scorecard import calibration_rows
-
-        df = pd.concat([pd.DataFrame(calibration_rows(material)), df], ignore_index=True)
     cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
     from .execution.runner import git_commit
 
-    df = df.assign(command=cmd, commit=git_commit() or "unknown", date=time.strftime("%Y-%m-%d"))
-    note = (f"Scorecard: the paper's numbers and claims beside the DEM's. Made by `{cmd}`; "
-            f"level {args.level or 'as each spec says'}" + (f", scene {scene}" if scene else "")
-            + (f", material {material.id}" if material is not None else "") + ".")
+    provenance = {"command": cmd, "commit": git_commit() or "unknown", "date": time.strftime("%Y-%m-%d")}
+    previous = None
     if args.update:
         old_csv = Path(args.out).with_suffix(".csv")
-        old = pd.read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
-        df = merge(old, df, {_base(s.name) for s in specs})
-        note = ("Scorecard: the paper's numbers and claims beside the DEM's, grown campaign by campaign with "
-                "`campaign scorecard --update` (each row's command, commit and date below)"
-                + (f"; this part: level {args.level or 'as each spec says'}" if args.level else "")
-                + (f", material {material.id}" if material is not None else "") + ".")
+        previous = pd.read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
+    df = scorecard(specs, root, material, targets, provenance, previous)
+    part = ((f"level {args.level or 'as each spec says'}" + (f", scene {scene}" if scene else "")
+             + (f", material {material.id}" if material is not None else "")))
+    note = (f"Scorecard: the paper's numbers and claims beside the DEM's. Made by `{cmd}`; {part}." if not args.update
+            else "Scorecard: the paper's numbers and claims beside the DEM's, grown campaign by campaign with "
+                 f"`campaign scorecard --update` (each row's command, commit and date below); this part: {part}.")
     text = markdown(df, note)
     if args.out:
         out = Path(args.out)

@@ -137,6 +137,24 @@ def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
     return out
 
 
+def scorecard(specs, root: Path, material=None, targets: tuple[str, ...] = (), provenance: dict | None = None,
+              previous: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The scorecard of ``specs``' finished runs: a calibrated ``material``'s own targets first (its
+    record's paper targets join ``targets``), every row stamped with ``provenance`` ({command, commit,
+    date}); with ``previous`` (a scorecard grown by parts) it replaces only the rows of these campaigns."""
+    cal = getattr(material, "calibration", None) if material is not None else None
+    if cal:
+        targets = tuple(targets) + tuple(cal.get("paper_targets", ()))
+    df = score(specs, root, targets)
+    if cal:
+        df = pd.concat([pd.DataFrame(calibration_rows(material)), df], ignore_index=True)
+    if provenance:
+        df = df.assign(**provenance)
+    if previous is not None:
+        df = merge(previous, df, {_base(s.name) for s in specs})
+    return df
+
+
 def calibration_rows(material) -> list[dict]:
     """The targets a calibrated material was fitted to (its record), scored apart: the value reached on the
     calibration's fresh validation seeds against the target within the calibration's own tolerance."""
