@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Convergence, one reduction at a time: each axis of the scene varied alone from the draft scene.
 
-    .venv/bin/python bench/convergence.py --run [--study radius,modulus,...] [--jobs 2] [--runs DIR]
+    .venv/bin/python bench/convergence.py --run [--study radius,modulus,...] [--values 6] [--jobs 2] [--runs DIR]
     .venv/bin/python bench/convergence.py --only-report [--runs DIR]
 
 Subjects: Fig. 2's case (bronze R = 1.91 cm into glass beads, v_c = 1, 3, 5 m/s) and the disk
@@ -24,7 +24,9 @@ axis varies alone:
 
 Replicate beds (``sweep.seed``) give the scatter: three seeds where a change is near it.  Every
 study point is a campaign named "convergence" in one folder, so a run shared by two studies
-(the base scene is in all of them) runs once.  Resumable: a rerun does only what is missing.
+(the base scene is in all of them) runs once.  Resumable: a rerun does only what is missing, on disk
+or in the committed convergence.csv (a row stands while its case is planned unchanged), so an axis can
+run one a session on whatever machine.
 
 Writes bench/results/convergence.csv (one row a run, with commit, LIGGGHTS version, host and
 command), convergence.md (per axis and quantity: mean +/- standard error over the seeds, the
@@ -151,28 +153,29 @@ def merged_plan(specs, version: str):
     return Plan(spec=specs[0], beds=tuple(beds), impacts=tuple(impacts))
 
 
-def measured(spec, root: Path) -> bool:
-    """Every impact of a point is done already, by its parameters (``campaign.results`` selects runs by
-    parameters, so a point run with an older template counts): it is not run again.  The templates
-    changed since the first points only in diagnostics (the overlap measure), not in the dynamics."""
-    import campaign
-    from campaign.core.plan import make_plan
-
-    df = campaign.results(spec, root)
-    return not df.empty and len(df) >= len(make_plan(spec, "any").impacts)
+COORDS = ["study", "subject", "value", "seed", "v_c"]  # what a row of convergence.csv is a measurement of
 
 
-def missing_seeds(spec, root: Path) -> list[int]:
-    """The seeds of a point not every speed of which is done (by parameters)."""
+def missing_seeds(ax, subject: str, value, spec, root: Path) -> list[int]:
+    """The seeds of a point not every speed of which is measured: neither done on disk (by parameters:
+    ``campaign.results`` selects runs by parameters, so a point run with an older template counts; the
+    templates changed since the first points only in diagnostics, not in the dynamics) nor standing in the
+    committed convergence.csv (a row of an earlier session whose case is planned unchanged, see ``collect``)."""
     import campaign
 
     df = campaign.results(spec, root)
-    done = {int(s) for s, g in df.groupby("seed") if g["v_c"].nunique() >= len(spec.v_c)} if not df.empty else set()
-    return [s for s in spec.seeds if s not in done]
+    done = {(round(float(v), 6), int(s)) for v, s in zip(df["v_c"], df["seed"])} if not df.empty else set()
+    keys = benchlib.planned_case_keys(spec)
+    planned = {(ax.name, subject, str(value), seed, v): k for (v, seed), k in keys.items()}
+    kept = benchlib.keep_committed(pd.DataFrame(), benchlib.RESULTS / "convergence.csv", planned, COORDS, legacy=True)
+    done |= {(round(float(v), 6), int(s)) for v, s in zip(kept.get("v_c", ()), kept.get("seed", ()))}
+    return [s for s in spec.seeds if any((round(float(v), 6), s) not in done for v in spec.v_c)]
 
 
-def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool = False) -> None:
-    """Axis by axis (subject by subject), every point of an axis in one run of the executor."""
+def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool = False,
+        values: set | None = None) -> None:
+    """Axis by axis (subject by subject), every point of an axis in one run of the executor; ``values``
+    (numbers, or REAL) keeps only those points of the axes."""
     from campaign.core.spec import parse_spec
     from campaign.execution.machine import Machine
     from campaign.execution.runner import run_plan
@@ -180,18 +183,19 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
     machine = Machine.from_env()
     version = machine.version()
     groups: dict[tuple, list] = {}
-    for k, (ax, subject, value, data) in enumerate(points(studies, subjects, grain_wall)):
+    for ax, subject, value, data in points(studies, subjects, grain_wall):
+        if values is not None and (value if value == REAL else float(value)) not in values:
+            continue
         late = value in ax.late
         spec = parse_spec(data, source="bench/convergence.py")
-        if not rerun and measured(spec, root):
+        missing = spec.seeds if rerun else missing_seeds(ax, subject, value, spec, root)
+        if not missing:
             print(f"[{ax.name} {subject}] {value}: measured already", flush=True)
             continue
-        if not rerun:
-            missing = missing_seeds(spec, root)  # a seed added to an axis runs alone, the others stand
-            if len(missing) < len(spec.seeds):
-                print(f"[{ax.name} {subject}] {value}: seeds {sorted(set(spec.seeds) - set(missing))} measured "
-                      f"already, running {missing}", flush=True)
-                spec = parse_spec({**data, "sweep": {**data["sweep"], "seed": missing}}, source="bench/convergence.py")
+        if len(missing) < len(spec.seeds):  # a seed added to an axis runs alone, the others stand
+            print(f"[{ax.name} {subject}] {value}: seeds {sorted(set(spec.seeds) - set(missing))} measured "
+                  f"already, running {missing}", flush=True)
+            spec = parse_spec({**data, "sweep": {**data["sweep"], "seed": list(missing)}}, source="bench/convergence.py")
         groups.setdefault((late, subject, ax.name), []).append(spec)
     for (late, subject, axis), specs in groups.items():
         t0 = time.time()
@@ -233,8 +237,8 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
                          "case_key": keys.get((round(float(r["v_c"]), 6), int(r["seed"]))), **prov})
     # what earlier sessions measured and committed, for the points whose runs are not on this disk
     # (legacy: rows of 2026-12-15 and before carry no case_key; the points have not changed since)
-    return benchlib.keep_committed(pd.DataFrame(rows), benchlib.RESULTS / "convergence.csv", planned,
-                                   ["study", "subject", "value", "seed", "v_c"], legacy=True)
+    return benchlib.keep_committed(pd.DataFrame(rows), benchlib.RESULTS / "convergence.csv", planned, COORDS,
+                                   legacy=True)
 
 
 def _bed_of(run_dir: Path) -> str:
@@ -645,6 +649,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
     ap.add_argument("--grain-wall", type=float, default=4.5, help="wall factor of the grain-size study")
+    ap.add_argument("--values", default=None, help="comma-separated values of the axes to run (e.g. 6.0), the others "
+                    "left as they are (a point too large for this machine goes to bench/specs/)")
     args = ap.parse_args()
     studies = [s for s in args.study.split(",") if s]
     unknown = [s for s in studies if s not in AXES]
@@ -653,7 +659,11 @@ def main() -> int:
     subjects = args.subject.split(",")
     root = benchlib.runs_root(args.runs)
     if args.run:
-        run(studies, subjects, root, args.jobs, args.grain_wall, rerun=args.rerun)
+        try:
+            values = {v if v == REAL else float(v) for v in args.values.split(",")} if args.values else None
+        except ValueError:
+            ap.error(f"--values {args.values}: numbers or '{REAL}', comma-separated")
+        run(studies, subjects, root, args.jobs, args.grain_wall, rerun=args.rerun, values=values)
     df = collect(list(ORDER), list(SUBJECTS), root, args.grain_wall)
     if df.empty:
         print("nothing finished yet")

@@ -42,3 +42,21 @@ def test_committed_rows_stand_only_for_planned_unchanged_cases_not_on_disk(tmp_p
     assert with_legacy.set_index("v_c").loc[4.0, "case_key"] == "k4"  # blessed with the key planned now
     assert benchlib.keep_committed(fresh, tmp_path / "none.csv", planned, coords).equals(fresh)
     assert "1 at `new` (" in benchlib.rows_made_by(got.assign(date="2026-12-17"))
+
+
+def test_a_study_point_whose_committed_rows_stand_is_not_run_again(tmp_path, monkeypatch):
+    import convergence
+
+    ax = convergence.AXES["timestep"]
+    data = {**SPEC, "name": "convergence"}
+    spec = parse_spec(data)
+    monkeypatch.setattr(benchlib, "RESULTS", tmp_path)
+    runs = tmp_path / "runs"  # nothing on disk
+    assert convergence.missing_seeds(ax, "sphere", 0.25, spec, runs) == [1, 2]
+    keys = benchlib.planned_case_keys(spec)
+    rows = [{"study": "timestep", "subject": "sphere", "value": "0.25", "seed": s, "v_c": v, "d": 0.01, "case_key": k}
+            for (v, s), k in keys.items() if s == 1]
+    rows.append({"study": "timestep", "subject": "sphere", "value": "0.25", "seed": 2, "v_c": 1.0, "d": 0.01,
+                 "case_key": "another-case"})  # seed 2 at 1 m/s was planned otherwise then: it does not stand
+    pd.DataFrame(rows).to_csv(tmp_path / "convergence.csv", index=False)
+    assert convergence.missing_seeds(ax, "sphere", 0.25, spec, runs) == [2]
