@@ -124,6 +124,52 @@ def point_spec(subject: str, axis: Axis, value, grain_wall: float | None = None)
             "run": {"max_retries": 2, "hang_timeout": 3600.0}}
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace('\\', '\\\\').replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def spec_toml(data: dict, header: str) -> str:
+    """A study point's spec (``point_spec``) as a TOML file a cluster runs as it is (``campaign submit``)."""
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for table, items in data.items():
+        if isinstance(items, dict):
+            lines += ["", f"[{table}]", *(f"{k} = {_toml_value(v)}" for k, v in items.items())]
+    return "\n".join(lines) + "\n"
+
+
+def write_cluster_spec(axis: str, value: float, subject: str, grain_wall: float) -> Path:
+    """bench/specs/convergence-<axis>-<value>.toml: one point beyond this machine, with its plan's size."""
+    from campaign.core.spec import parse_spec
+    from campaign.execution.machine import Machine
+    from campaign.execution.overview import plan_rows
+
+    ax = AXES[axis]
+    data = point_spec(subject, ax, value, grain_wall)
+    rows, _, _ = plan_rows(parse_spec(data, source="bench/convergence.py"), benchlib.runs_root(None), Machine.from_env())
+    core_h = sum(r["core_seconds"] for r in rows) / 3600
+    beds = [r for r in rows if r["kind"] == "bed"]
+    name = f"convergence-{axis}-{value:g}".replace(".", "p")
+    path = benchlib.ROOT / "bench" / "specs" / f"{name}.toml"
+    header = (f"The {axis} axis of bench/convergence.py ({subject}) at {value:g}, beyond this machine: written by\n"
+              f"`.venv/bin/python bench/convergence.py --write-spec {axis}={value:g} --subject {subject}` (the study's\n"
+              f"point_spec, so its runs are the study's: same parameters, same case keys).  {len(beds)} bed(s) of up to\n"
+              f"{max(r['grains'] for r in beds):,} grains; `campaign plan` estimates {core_h:.1f} core-hours at this\n"
+              "machine's throughput (its estimates ran ~2x short on the paper campaigns here).  For a cluster:\n"
+              f"  campaign plan bench/specs/{name}.toml\n"
+              f"  campaign submit bench/specs/{name}.toml --scheduler slurm --ranks-per-run 16\n"
+              "then copy the run folders into the study's runs (<runs>/convergence/) and\n"
+              "`bench/convergence.py --only-report` reads them with the rest (results select runs by parameters).")
+    path.write_text(spec_toml(data, header))
+    return path
+
+
 def points(studies, subjects, grain_wall, late: bool = True):
     """Every study point in running order: subject by subject, axis by axis, the late values last."""
     for phase in ("main", "late") if late else ("main",):
@@ -651,7 +697,19 @@ def main() -> int:
     ap.add_argument("--grain-wall", type=float, default=4.5, help="wall factor of the grain-size study")
     ap.add_argument("--values", default=None, help="comma-separated values of the axes to run (e.g. 6.0), the others "
                     "left as they are (a point too large for this machine goes to bench/specs/)")
+    ap.add_argument("--write-spec", default=None, metavar="AXIS=VALUE",
+                    help="write bench/specs/convergence-AXIS-VALUE.toml (one point, for a cluster) and stop")
     args = ap.parse_args()
+    if args.write_spec:
+        axis, _, value = args.write_spec.partition("=")
+        if axis not in AXES:
+            ap.error(f"--write-spec {args.write_spec}: unknown axis {axis!r}; allowed: {', '.join(ORDER)}")
+        try:
+            number = float(value)
+        except ValueError:
+            ap.error(f"--write-spec {args.write_spec}: the value must be a number")
+        print(write_cluster_spec(axis, number, args.subject.split(",")[0], args.grain_wall))
+        return 0
     studies = [s for s in args.study.split(",") if s]
     unknown = [s for s in studies if s not in AXES]
     if unknown:

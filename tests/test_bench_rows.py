@@ -60,3 +60,23 @@ def test_a_study_point_whose_committed_rows_stand_is_not_run_again(tmp_path, mon
                  "case_key": "another-case"})  # seed 2 at 1 m/s was planned otherwise then: it does not stand
     pd.DataFrame(rows).to_csv(tmp_path / "convergence.csv", index=False)
     assert convergence.missing_seeds(ax, "sphere", 0.25, spec, runs) == [2]
+
+
+def test_the_cluster_specs_of_the_study_plan_the_study_s_own_runs():
+    import re
+
+    import convergence
+
+    from campaign.core.spec import load_spec
+
+    specs = sorted((benchlib.ROOT / "bench" / "specs").glob("convergence-*.toml"))
+    assert specs
+    for path in specs:
+        axis, value = re.match(r"convergence-([a-z]+)-([0-9p]+)\.toml", path.name).groups()
+        value = float(value.replace("p", "."))
+        point = parse_spec(convergence.point_spec("sphere", convergence.AXES[axis], value, 4.5))
+        assert benchlib.planned_case_keys(load_spec(path)) == benchlib.planned_case_keys(point), path.name
+    text = convergence.spec_toml({"name": "x", "bed": {"a": 1e12, "b": "q\"s"}, "sweep": {"v": [1.0, 2]}}, "h")
+    import tomllib
+
+    assert tomllib.loads(text) == {"name": "x", "bed": {"a": 1e12, "b": "q\"s"}, "sweep": {"v": [1.0, 2]}}
