@@ -239,7 +239,7 @@ SOURCES: dict[str, str] = {
     "Material.packing_fraction": "poured random packing: 0.62 for glass and bronze spheres (glass rho_p = 1560/0.62 = 2516 kg/m^3, soda-lime glass is ~2500); for aluminium shot and millet the packing the DEM spheres reach at their calibrated friction (0.56, 0.57, bench/repose.py), so that the bed's bulk density matches Table I (Al grains then weigh 2893 kg/m^3 against aluminium's 2700: the equivalent spheres pack looser than the cylinders)",
     "Material.particle_density": "bulk_density / packing_fraction",
     "Material.youngs_modulus_real": "handbook values: soda-lime glass 63 GPa, aluminium 69 GPa, bronze 110 GPa; millet seed 0.3 GPa assumed",
-    "Material.youngs_modulus": f"assumption: DEM_YOUNGS_MODULUS = {DEM_YOUNGS_MODULUS:g} Pa for all grains (soft-sphere DEM); draft and above simulate 2e8 Pa (scene.level_material, from the modulus study in bench/results/convergence.md)",
+    "Material.youngs_modulus": f"assumption: DEM_YOUNGS_MODULUS = {DEM_YOUNGS_MODULUS:g} Pa for all grains (soft-sphere DEM); draft and above simulate 2e8 Pa (scene.level_material, from the modulus study in bench/results/convergence.md), an impact faster than 4 m/s stiffer as v_c^2 (scene.impact_stiffening)",
     "Material.poisson": "handbook values (glass 0.22, Al 0.33, bronze 0.34); seed 0.3 assumed",
     "Material.restitution": "glass 0.9 (Foerster et al., Phys. Fluids 6, 1108 (1994) measured 0.97; lowered for soft DEM); others assumed",
     "Material.friction/rolling_friction": "calibrated with the pile deck (bench/repose.py, a cylinder lifted at 5 cm/s) to Table I's angle of repose within 3 degrees; sliding 0.5 (0.55 for the aluminium cylinders), rolling friction (cdt) for the shape",
