@@ -49,7 +49,7 @@ def run_rows(root: Path) -> list[dict]:
         prm = p["params"]
         atoms = stats["particle_steps"] / max(stats["steps"], 1)
         if kind == "bed":
-            planned_steps = prm["min_settle_steps"] * SETTLE_STEPS_FACTOR
+            planned_steps = prm["min_settle_steps"] * SETTLE_STEPS_FACTOR + prm.get("resettle_steps", 0)
             estimate = planned_steps * prm["n_grains_estimate"] / THROUGHPUT_BED
             extra = {"pour_friction": prm.get("pour_friction"), "resettle_steps": prm.get("resettle_steps", 0),
                      "min_steps": prm["min_settle_steps"]}
@@ -72,7 +72,7 @@ def report(df: pd.DataFrame) -> str:
 
     lines = [benchlib.header("What runs cost against what the plan said"), "",
              f"Done runs read: {len(df)}. Plan constants: beds {THROUGHPUT_BED:.2g} particle-steps per core-second and "
-             f"{SETTLE_STEPS_FACTOR:g} x the minimum settling steps; impacts {THROUGHPUT_IMPACT:.2g} and the step cap "
+             f"{SETTLE_STEPS_FACTOR:g} x the minimum settling steps (+ the resettling of a bed poured with a lower friction); impacts {THROUGHPUT_IMPACT:.2g} and the step cap "
              "(cut by the early stop at rest). Medians (min-max).", "",
              "| kind | campaign | runs | atoms | throughput (particle-steps / core-s) | steps / planned | core-s / plan's estimate |",
              "|---|---|---|---|---|---|---|"]

@@ -106,3 +106,20 @@ def test_a_material_with_its_own_preparation_pours_every_bed_with_it_unless_the_
     assert make_plan(prepared, "v").beds[0].params.pour_friction == 0.05  # the material's preparation
     assert make_plan(dataclasses.replace(prepared, pour_friction=0.2), "v").beds[0].params.pour_friction == 0.2
     assert catalog.MATERIALS["glass-beads"].pour_friction is None  # the catalogued beads: a plain pour
+
+
+def test_a_bed_poured_with_a_lower_friction_is_costed_with_its_resettling():
+    from dataclasses import replace
+
+    from campaign.core.plan import make_plan
+    from campaign.core.spec import parse_spec
+    from campaign.execution.overview import SETTLE_STEPS_FACTOR, bed_particle_steps
+
+    spec = parse_spec({"name": "p", "bed": {"material": "glass-beads", "container": "pvc-bucket", "pour_friction": 0.1},
+                       "sweep": {"impactor": ["bronze-sphere-1.9"], "v_c": [1.0]}})
+    bed = make_plan(spec, "v").beds[0].params
+    assert bed.resettle_steps > 0
+    plain = replace(bed, resettle_steps=0)
+    extra = bed_particle_steps(bed) - bed_particle_steps(plain)
+    assert extra == bed.resettle_steps * bed.n_grains_estimate
+    assert bed_particle_steps(plain) == bed.min_settle_steps * SETTLE_STEPS_FACTOR * bed.n_grains_estimate

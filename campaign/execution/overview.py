@@ -30,8 +30,9 @@ SETTLE_STEPS_FACTOR = 2.0
 
 
 def bed_particle_steps(p) -> float:
-    """The estimated particle-steps of a bed deck (its settling: the pour's minimum steps, then until at rest)."""
-    return float(p.min_settle_steps * SETTLE_STEPS_FACTOR * p.n_grains_estimate)
+    """The estimated particle-steps of a bed deck (its settling: the pour's minimum steps, then until at rest;
+    a bed poured with a lower friction settles again once the material's is restored)."""
+    return float((p.min_settle_steps * SETTLE_STEPS_FACTOR + p.resettle_steps) * p.n_grains_estimate)
 
 
 def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
