@@ -299,6 +299,15 @@ def test_a_scorecard_grown_by_parts_replaces_only_the_rows_of_the_campaigns_scor
     assert "`campaign scorecard --campaigns x` at commit `aaaa`, 2026-12-17: 1 row(s) of paper-fig6-disk" in text
     assert "`campaign scorecard --campaigns y` at commit `bbbb`" in text
     assert merge(pd.DataFrame(), new, {"paper-fig2"}).equals(new)
+    # every number of the paper is listed: those no row scores yet, with the campaigns that would
+    from campaign.core.paper import PAPER
+    from campaign.science.scorecard import SCORED_BY, not_scored, paper_campaigns
+
+    assert set(SCORED_BY) == set(PAPER) and {c for v in SCORED_BY.values() for c in v} <= set(paper_campaigns())
+    missing = not_scored(got)
+    assert "fig2_slope" not in missing and "disk_Fz" in missing and len(missing) == len(PAPER) - 3
+    assert f"**not scored yet** ({len(missing)} of the paper's {len(PAPER)} numbers" in text
+    assert "| `t0_vs_g_k` (Fig. 8(c)" in text and "steel-geff-series |" in text
 
 
 def test_a_calibrated_materials_targets_are_scored_apart_on_its_fresh_seeds():

@@ -21,6 +21,18 @@ import pandas as pd
 from ..core.paper import PAPER, TOLERANCE, within
 
 PAPER_DIR = Path(__file__).resolve().parents[2] / "campaigns" / "paper"
+# which of the paper's campaigns (file stems) score each of its numbers (core.paper.PAPER)
+SCORED_BY = {
+    "fig2_slope": ("fig2-bronze-depth",), "fig2_d0": ("fig2-bronze-depth",),
+    "slope_vs_ratio": ("nylon-density-series",), "d0_vs_ratio": ("nylon-density-series",),
+    "t0_vs_ratio_A": ("nylon-density-series",), "t0_vs_ratio_k": ("nylon-density-series",),
+    "slope_vs_R": ("steel-radius-series",), "d0_vs_R": ("steel-radius-series",),
+    "t0_vs_R_A": ("steel-radius-series",), "t0_vs_R_k": ("steel-radius-series",),
+    "t0_vs_g_k": ("steel-geff-series",), "t0_steel_198_at_g": ("steel-geff-series",),
+    "apeak_exponent": ("fig11-apeak", "fig2-bronze-depth"),
+    "disk_alpha": ("fig6-disk",), "disk_Fz": ("fig6-disk",),
+    "container_slope_ratio": ("fig5-container-14.6cm", "fig5-container-28cm"),
+}
 # the t_0 prefactors the paper prints, with its exponents: (paper key, spec name, x, exponent, x's unit factor)
 T0_PREFACTORS = (("t0_vs_ratio_A", "paper-nylon-density", "ratio", 0.25, 1.0),
                  ("t0_vs_R_A", "paper-steel-radius", "R", 0.5, 100.0))  # Fig. 8(b): R in cm
@@ -261,6 +273,20 @@ def markdown(df: pd.DataFrame, title_note: str = "") -> str:
                 ("yes" if r["pass"] else "no")
             paper = r["paper"] if isinstance(r["paper"], str) else (
                 "-" if r["paper"] is None or not math.isfinite(float(r["paper"])) else f"{r['paper']:g} {r['unit']}".strip())
-            lines.append(f"| {r['figure']} | {r['quantity']} | {paper} | {fmt(r['dem'], r['error'])} | {r['tolerance']} | "
+            tol = r["tolerance"] if isinstance(r["tolerance"], str) else ""  # (a claim has none; NaN read back)
+            lines.append(f"| {r['figure']} | {r['quantity']} | {paper} | {fmt(r['dem'], r['error'])} | {tol} | "
                          f"{mark} | {r['campaign']} |")
+    missing = not_scored(df)
+    if missing:
+        lines += [f"\n**not scored yet** ({len(missing)} of the paper's {len(PAPER)} numbers: their campaigns have not "
+                  "run at this scorecard's level and material)\n", "| number | paper | campaign(s) that score it |",
+                  "|---|---|---|"]
+        lines += [f"| `{k}` ({PAPER[k].source}) | {PAPER[k].value:g} {PAPER[k].unit} | {', '.join(SCORED_BY[k])} |"
+                  for k in missing]
     return "\n".join(lines) + "\n"
+
+
+def not_scored(df: pd.DataFrame) -> list[str]:
+    """The paper's numbers (keys of core.paper.PAPER) that no row of the scorecard scores."""
+    have = set(df["key"]) if "key" in df.columns else set()
+    return [k for k in PAPER if k not in have]
