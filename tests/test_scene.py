@@ -221,3 +221,18 @@ def test_fast_impacts_run_stiffer_contacts_on_the_same_bed_unless_the_spec_state
     assert fast.params.contacts.youngs == slow.params.contacts.youngs and fast.scene.stiffening == 1.0
     never = make_plan(parse_spec({**base, "scene": {"stiffen_above": 0.0}}), "v").impacts[1]
     assert never.scene.stiffening == 1.0
+
+
+def test_an_impactor_is_never_softer_in_dem_than_the_grains_while_walls_keep_their_ratio():
+    from campaign.core.plan import contacts_for
+    from campaign.core.scene import impactor_modulus, level_material, solid_modulus
+
+    mat = level_material(GLASS, FIDELITY["draft"])
+    nylon, bronze, pvc = (catalog.SOLIDS[k] for k in ("nylon", "bronze", "pvc"))
+    assert solid_modulus(nylon, mat) < mat.youngs_modulus / 20  # 2.7 GPa scaled with 63 GPa glass
+    assert impactor_modulus(nylon, mat) == mat.youngs_modulus
+    assert impactor_modulus(bronze, mat) == pytest.approx(110e9 * mat.stiffness_scale)
+    assert impactor_modulus(bronze, mat) > mat.youngs_modulus
+    soft = catalog.IMPACTORS["nylon-sphere-1.9-rho9.38"]
+    c = contacts_for(mat, soft, catalog.CONTAINERS["pvc-bucket"], wall_is_real=True)
+    assert c.youngs == (mat.youngs_modulus, mat.youngs_modulus, pytest.approx(solid_modulus(pvc, mat)))

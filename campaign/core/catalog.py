@@ -244,7 +244,7 @@ SOURCES: dict[str, str] = {
     "Material.restitution": "glass 0.9 (Foerster et al., Phys. Fluids 6, 1108 (1994) measured 0.97; lowered for soft DEM); others assumed",
     "Material.friction/rolling_friction": "calibrated with the pile deck (bench/repose.py, a cylinder lifted at 5 cm/s) to Table I's angle of repose within 3 degrees; sliding 0.5 (0.55 for the aluminium cylinders), rolling friction (cdt) for the shape",
     "Solid.youngs_modulus_real": "handbook values: steel 200 GPa, bronze 110, nylon 2.7, PVC 3, aluminium 69, glass 63; cardboard 1 GPa assumed",
-    "Solid.stiffness": "in DEM, E_dem = E_real * (grain material's stiffness_scale), keeping real stiffness ratios",
+    "Solid.stiffness": "in DEM, E_dem = E_real * (grain material's stiffness_scale), keeping real stiffness ratios; an impactor never softer than the grains (scene.impactor_modulus: a scaled nylon sphere overlapped the grains by 17-47 % of their radius)",
     "Solid.restitution/friction": "assumed (metal-glass 0.85-0.9, polymer 0.6-0.7, cardboard 0.4)",
     "Impactor.radius": "text values where the text gives them (Figs. 2, 4, 7), else Table II; Table II's 'Steel 9.5 cm, 34 g' is taken as R = 0.95 cm: a steel sphere of 9.5 cm radius would weigh ~28 kg, 34 g of steel is a sphere of R = 1.0 cm, and Figs. 4 and 7 list R = 0.95 cm, m = 34.23 g",
     "Impactor.mass": "Table II; nylon series: rho_s x (4/3) pi (1.91 cm)^3 for rho_s = 1.88 ... 9.38 g/cm^3 (Figs. 3, 7)",

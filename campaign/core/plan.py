@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 
 from .catalog import SOLIDS, Container, Impactor, Material
 from .identity import params_dict
-from .scene import (FIDELITY, G_EARTH, Case, Fidelity, Scene, impact_material, settle_estimate, size_scene,
-                    solid_modulus)
+from .scene import (FIDELITY, G_EARTH, Case, Fidelity, Scene, impact_material, impactor_modulus, settle_estimate,
+                    size_scene, solid_modulus)
 from .spec import Spec
 
 MESH_VERSION = "geometry-1"  # bump when campaign.core.geometry changes the STL it writes
@@ -54,7 +54,7 @@ def contacts_for(material: Material, impactor: Impactor | None, container: Conta
         E_i, nu_i, e_i, f_i, r_i = E_g, nu_g, material.restitution, material.friction, material.rolling_friction
     else:
         s = SOLIDS[impactor.material]
-        E_i, nu_i = solid_modulus(s, material), s.poisson
+        E_i, nu_i = impactor_modulus(s, material), s.poisson
         e_i, f_i, r_i = s.restitution_with_grains, s.friction_with_grains, s.rolling_friction_with_grains
     if wall_is_real:
         w = SOLIDS[container.material]

@@ -229,8 +229,18 @@ def hertz_time(m1, r1, E1, nu1, m2, r2, E2, nu2, v) -> float:
 
 
 def solid_modulus(solid: Solid, material: Material) -> float:
-    """DEM modulus of an impactor or wall: its real modulus times the grains' stiffness scale."""
+    """DEM modulus of a wall: its real modulus times the grains' stiffness scale (real stiffness ratios)."""
     return solid.youngs_modulus_real * material.stiffness_scale
+
+
+def impactor_modulus(solid: Solid, material: Material) -> float:
+    """DEM modulus of an impactor: as a wall's, but never softer than the grains.  Scaled down with the
+    grains, a nylon sphere (2.7 GPa, 23x softer than glass) becomes an 8.6 MPa ball into 2e8 Pa grains, and
+    its contacts overlap them by 17-47 % of the smallest grain radius at 0.8-4 m/s (Fig. 11's campaign at
+    draft, 2026-12-17; limit 15 %), where the real nylon dents by far less than a grain's radius.  The paper
+    treats its impactors as rigid; their elasticity is no part of its scalings, so the floor costs no physics
+    the paper has, and a stiff impactor (bronze, steel) keeps its real ratio to the grains."""
+    return max(solid_modulus(solid, material), material.youngs_modulus)
 
 
 # ---------------------------------------------------------------- the scene
@@ -301,7 +311,7 @@ def size_scene(case: Case, fid: Fidelity) -> Scene:
     from .catalog import SOLIDS
 
     solid = SOLIDS[imp.material]
-    E_i = solid_modulus(solid, mat_impact)
+    E_i = impactor_modulus(solid, mat_impact)
     m_small = rho_p * math.pi / 6 * d_min**3
     t_r = rayleigh_time(d_min / 2, rho_p, E_g, nu_g)
     t_r_bed = rayleigh_time(d_min / 2, rho_p, mat.youngs_modulus, nu_g)
