@@ -1,0 +1,163 @@
+#!/usr/bin/env python3
+"""Leads to check, not calibrations: contact sets from the literature, measured on the calibration's own bulk
+tests and on Fig. 2's sphere, beside the calibrated beads.
+
+    .venv/bin/python bench/leads.py [--run] [--jobs 2] [--runs DIR] [--cal-runs DIR]
+
+A lead is a contact set someone else's DEM of glass beads is reported to use.  Nothing here is fitted:
+each lead's bulk behaviour (repose, poured bed density, critical-state friction, bounce: the tests and
+settings of campaigns/calibration/glass-beads-bulk.toml, on fresh seeds 11 and 12) and its impacts (its
+campaign in campaigns/leads/, Fig. 2's sphere at draft, seed 2) are set beside the calibrated beads'
+(their record's fresh seeds; their Fig. 2 campaign of the scorecard, the same level and seed).  It asks
+which of the paper's numbers a contact set can reach, and at what price in the others.
+
+Writes bench/results/leads.{csv,md}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import benchlib
+
+CAL_SPEC = benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-bulk.toml"
+SEEDS = (11, 12)
+# name -> (contacts, its impact campaign, source)
+LEADS = {
+    "goldman-dem": ({"friction": 0.1, "rolling_friction": 0.0, "restitution": 0.92},
+                    "campaigns/leads/fig2-goldman-dem-contacts.toml",
+                    "the Goldman group's DEM of glass beads (Maladen et al. 2011; Ding et al. 2012), as issue 15 "
+                    "recalls it, not checked against the papers: friction 0.1, restitution 0.92, no rolling friction"),
+}
+
+
+def lead_point(spec, contacts: dict) -> list[float]:
+    """The point in [0, 1]^n of the calibration's free parameters that is this contact set, poured plainly
+    (pour friction = its own friction)."""
+    want = {**contacts, "pour_friction": contacts["friction"]}
+    return [(want[k] - lo) / (hi - lo) for k, lo, hi in spec.free]
+
+
+def bulk_rows(cal_root: Path, jobs: int, run: bool) -> list[dict]:
+    from campaign.core import catalog
+    from campaign.science.calibration import evaluate, load_calibration_spec
+
+    spec = load_calibration_spec(CAL_SPEC)
+    rows = []
+    for name, (contacts, _, source) in LEADS.items():
+        if not run and not (cal_root / spec.name).exists():
+            continue
+        got = evaluate(spec, [lead_point(spec, contacts)], list(SEEDS), cal_root, jobs)[0]
+        for t in spec.targets:
+            v = got["targets"].get(t.name, {})
+            rows.append({"set": name, "kind": "bulk", "quantity": t.name, "value": v.get("mean"), "sd": v.get("sd"),
+                         "n": v.get("n"), "target": t.value, "tolerance": t.tolerance, "source": source})
+    cal = catalog.MATERIALS["glass-beads-bulk"].calibration
+    for t in cal["targets"]:
+        v = cal["validation"]["targets"].get(t["name"], {})
+        rows.append({"set": "glass-beads-bulk", "kind": "bulk", "quantity": t["name"], "value": v.get("mean"),
+                     "sd": v.get("sd"), "n": v.get("n"), "target": t["value"], "tolerance": t["tolerance"],
+                     "source": "the calibrated beads (campaign/core/calibrated/glass-beads-bulk.json, fresh seeds)"})
+    return rows
+
+
+def fig2_fit(df: pd.DataFrame) -> dict:
+    """d against v_c over the unflagged runs: slope and intercept with their standard errors."""
+    ok = df[df["flags"].fillna("") == ""] if "flags" in df.columns else df
+    if len(ok) < 2:
+        return {}
+    x, y = ok["v_c"].to_numpy(float), ok["d"].to_numpy(float)
+    (slope, icept), cov = np.polyfit(x, y, 1, cov=True) if len(ok) > 2 else (np.polyfit(x, y, 1), np.full((2, 2), np.nan))
+    return {"slope": slope, "slope_se": float(np.sqrt(cov[0, 0])), "intercept": icept,
+            "intercept_se": float(np.sqrt(cov[1, 1])), "speeds": ",".join(f"{v:g}" for v in sorted(x))}
+
+
+def impact_rows(root: Path, jobs: int, run: bool) -> list[dict]:
+    import campaign
+    from campaign.core import catalog
+    from campaign.core.spec import load_spec
+    from campaign.science.scorecard import paper_specs
+
+    rows = []
+    sets = [(name, load_spec(benchlib.ROOT / path)) for name, (_, path, _) in LEADS.items()]
+    cal = paper_specs("draft", material=catalog.MATERIALS["glass-beads-bulk"], only=("fig2-bronze-depth",))[0]
+    speeds = sorted({v for _, s in sets for v in s.v_c})
+    for name, spec in sets:
+        if run:
+            campaign.Campaign(spec, root).run(jobs=jobs)
+    for name, spec in [*sets, ("glass-beads-bulk", cal)]:
+        df = campaign.results(spec, root)
+        if df.empty:
+            continue
+        fit = fig2_fit(df[df["v_c"].isin(speeds)])
+        for _, r in df[df["v_c"].isin(speeds)].iterrows():
+            rows.append({"set": name, "kind": "fig2", "quantity": f"d at {r['v_c']:g} m/s", "value": r["d"],
+                         "flags": r["flags"] if isinstance(r["flags"], str) else "", "campaign": spec.name})
+        if fit:
+            rows.append({"set": name, "kind": "fig2", "quantity": f"slope over {fit['speeds']} m/s", "value": fit["slope"],
+                         "sd": fit["slope_se"], "target": 0.0189, "campaign": spec.name})
+            rows.append({"set": name, "kind": "fig2", "quantity": f"intercept over {fit['speeds']} m/s",
+                         "value": fit["intercept"], "sd": fit["intercept_se"], "target": 0.0185, "campaign": spec.name})
+    return rows
+
+
+def report(df: pd.DataFrame) -> str:
+    lines = [benchlib.header("Leads to check: literature contact sets on the bulk tests and Fig. 2"), ""]
+    for name, (contacts, path, source) in LEADS.items():
+        lines.append(f"- **{name}**: {source}; its impacts `{path}`.")
+    lines += ["- **glass-beads-bulk**: the calibrated beads (friction 0.793, rolling 0.132, restitution 0.880, pour "
+              "friction 0.220), their Fig. 2 campaign of the scorecard (draft, seed 2).", "",
+              "Bulk: mean (sd) over fresh seeds; Fig. 2: draft, seed 2, d of each run (flagged runs marked and left out "
+              "of the line), the slope and intercept of d = slope v_c + intercept over the same speeds "
+              "(+/- the fit's standard error).", ""]
+    sets = list(dict.fromkeys(df["set"]))
+    lines += ["| quantity | target or paper | " + " | ".join(sets) + " |", "|---|---|" + "---|" * len(sets)]
+    for (kind, q), g in df.groupby(["kind", "quantity"], sort=False):
+        tgt = g["target"].dropna()
+        tcell = (f"{tgt.iloc[0]:g}" + (f" +/- {g['tolerance'].dropna().iloc[0]:g}" if "tolerance" in g and
+                                       g["tolerance"].notna().any() else "")) if len(tgt) else "-"
+        cells = []
+        for s in sets:
+            r = g[g["set"] == s]
+            if r.empty or pd.isna(r["value"].iloc[0]):
+                cells.append("-")
+                continue
+            r = r.iloc[0]
+            v = r["value"] * (100 if q.startswith(("d at", "intercept")) else 1)
+            sd = r.get("sd")
+            sd = sd * (100 if q.startswith("intercept") else 1) if sd is not None and pd.notna(sd) else None
+            unit = " cm" if q.startswith(("d at", "intercept")) else ""
+            flag = f" ({r['flags']})" if isinstance(r.get("flags"), str) and r.get("flags") else ""
+            cells.append(f"{v:.4g}{unit}" + (f" ({sd:.2g})" if sd is not None else "") + flag)
+        lines.append(f"| {kind}: {q} | {tcell} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--run", action="store_true", help="run what is missing (bulk tests and impacts), then report")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--runs", default=None, help="runs folder of the impacts (default $CAMPAIGN_RUNS, else runs/)")
+    ap.add_argument("--cal-runs", default=None, help="runs folder of the bulk tests (default: the same)")
+    args = ap.parse_args()
+    root = benchlib.runs_root(args.runs)
+    cal_root = Path(args.cal_runs).resolve() if args.cal_runs else root
+    df = pd.DataFrame(bulk_rows(cal_root, args.jobs, args.run) + impact_rows(root, args.jobs, args.run))
+    if df.empty:
+        print("nothing measured yet")
+        return 1
+    df = df.assign(**benchlib.provenance())
+    df.to_csv(benchlib.RESULTS / "leads.csv", index=False)
+    text = report(df)
+    (benchlib.RESULTS / "leads.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
