@@ -27,9 +27,10 @@ G_EARTH = 9.81
 
 
 # Above this impact speed (m/s) draft and above stiffen an impact's contacts (impact_stiffening).  From the
-# overlaps measured at 2e8 Pa: Fig. 2's sphere reaches 10.2 % (glass-beads, the demo) and 10.7 %
-# (glass-beads-bulk) of the smallest grain radius at 4 m/s, and 12.7 % and 20.3 % at 5 m/s (limit 15 %).
-STIFFEN_ABOVE = 4.0
+# overlaps measured at 2e8 Pa (Fig. 2's sphere, draft, smallest grain radius; limit 15 %): at most 8.1 %
+# (glass-beads, the demo) and 9.2 % (glass-beads-bulk) up to 3 m/s; above it they grow faster than Hertz's
+# v^0.8: 10.2 / 12.7 % (glass-beads) and 10.7 / 20.3 % (glass-beads-bulk) at 4 / 5 m/s.
+STIFFEN_ABOVE = 3.0
 
 
 @dataclass(frozen=True)
@@ -132,13 +133,13 @@ def level_material(material: Material, fid: Fidelity) -> Material:
 
 def impact_stiffening(v_c: float, fid: Fidelity) -> float:
     """The factor on every DEM modulus of an impact (grains, impactor, wall alike) at v_c: 1 up to the
-    level's ``stiffen_above`` speed, (v_c / stiffen_above)^2 above it.  A grain's overlap depends on the
-    speed and the stiffness only through rho v^2 / E (Hertz: struck at v, delta / r ~ (rho v^2 / E)^(2/5);
-    pressed in a force chain by the impactor's rho_g v^2 drag, ~ (rho v^2 / E)^(2/3)), so holding v^2 / E at
-    its value at ``stiffen_above`` holds the overlap where it was measured under the limit.  The bed is
-    settled at the level's modulus and shared; only the impact runs stiffer, with the step that needs
-    (~ E^(-1/2): x1.25 the steps at 5 m/s).  The modulus study (bench/results/convergence.md) found d and
-    t_c within 1-4 % between 2e8 and 1e9 Pa, so the stiffer contacts move the result toward converged."""
+    level's ``stiffen_above`` speed, (v_c / stiffen_above)^2 above it, with the step the stiffer contacts
+    need (~ E^(-1/2)).  The bed is settled at the level's modulus and shared; only the impact runs stiffer.
+    Measured (Fig. 2's sphere into glass-beads-bulk at 5 m/s, draft): 1.56x the modulus brought the deepest
+    overlap from 20.3 % to 16.8 % of a grain radius, i.e. ~E^(-0.42), Hertz's dynamic -2/5; so (5/3)^2 =
+    2.8x at 5 m/s puts it near 13 %.  (Holding v^2 / E, as Hertz alone would suggest, did not: at 5 m/s the
+    overlap grows faster with v than Hertz's v^0.8.)  The modulus study (bench/results/convergence.md) found d
+    and t_c within 1-4 % between 2e8 and 1e9 Pa, so the stiffer contacts move the result toward converged."""
     if not fid.stiffen_above or v_c <= fid.stiffen_above:
         return 1.0
     return (v_c / fid.stiffen_above) ** 2
