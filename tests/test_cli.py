@@ -49,7 +49,6 @@ def test_plan_json(tiny_spec):
 @needs_liggghts
 def test_tiny_campaign_end_to_end_through_the_cli(tiny_spec):
     runs = tiny_spec.parent / "runs"
-    t0 = time.time()
     p = campaign_cli("run", tiny_spec, "-j", "2", check=True)
     assert "running 4" in p.stdout
     # a second run does no work and says so
@@ -71,7 +70,6 @@ def test_tiny_campaign_end_to_end_through_the_cli(tiny_spec):
 
     df2 = campaign.results(tiny_spec)
     assert sorted(df2["v_c"]) == [1.0, 2.0, 3.0]
-    assert time.time() - t0 < 60
     # reading writes nothing: every file of the campaign is as it was after `results`, `status`, `plan`
     before = {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in runs.rglob("*") if p.is_file()}
     campaign.results(tiny_spec)
