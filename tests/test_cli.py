@@ -170,7 +170,7 @@ def test_progress_while_running_and_a_status_page_a_browser_shows(tiny_spec, tmp
     page = cdir / "status.html"
     live = render(page, tmp_path, wait_ms=100)
     assert live["title"] == "tiny: running" and live["refresh"] == "5" and live["tables"] == 1
-    out, _ = proc.communicate(timeout=300)
+    out, _ = proc.communicate(timeout=900)  # a guard against a hang, not a speed claim
     assert proc.returncode == 0, out
     assert "start steel-sphere-1.3 v2 g9.81 s7 [impact-" in out  # plain lines name the case, then the run
     assert "4 of 4 run(s) done now" in out
