@@ -137,9 +137,10 @@ def impact_stiffening(v_c: float, fid: Fidelity) -> float:
     need (~ E^(-1/2)).  The bed is settled at the level's modulus and shared; only the impact runs stiffer.
     Measured (Fig. 2's sphere into glass-beads-bulk at 5 m/s, draft): 1.56x the modulus brought the deepest
     overlap from 20.3 % to 16.8 % of a grain radius, i.e. ~E^(-0.42), Hertz's dynamic -2/5; with (5/3)^2 =
-    2.8x the run overlapped by 13.8 % (and 8.9 % at 4 m/s with 1.78x), unflagged.  (Holding v^2 / E, as Hertz alone would suggest, did not: at 5 m/s the
-    overlap grows faster with v than Hertz's v^0.8.)  The modulus study (bench/results/convergence.md) found d
-    and t_c within 1-4 % between 2e8 and 1e9 Pa, so the stiffer contacts move the result toward converged."""
+    2.8x the run overlapped by 13.8 % (and 8.9 % at 4 m/s with 1.78x), unflagged.  (Holding v^2 / E, as
+    Hertz alone would suggest, did not: at 5 m/s the overlap grows faster with v than Hertz's v^0.8.)  The
+    modulus study (bench/results/convergence.md) found d and t_c within 1-4 % between 2e8 and 1e9 Pa, so the
+    stiffer contacts move the result toward converged."""
     if not fid.stiffen_above or v_c <= fid.stiffen_above:
         return 1.0
     return (v_c / fid.stiffen_above) ** 2
