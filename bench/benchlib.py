@@ -50,6 +50,21 @@ def provenance() -> dict:
     return dict(_PROVENANCE)
 
 
+def write_results(name: str, df, report) -> int:
+    """Stamp the rows with their provenance, write bench/results/<name>.csv and the ``report(df)`` markdown
+    beside it, print the markdown; 1 (and nothing written) when there are no rows."""
+    if df.empty:
+        print("nothing measured yet")
+        return 1
+    df = df.assign(**provenance())
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    df.to_csv(RESULTS / f"{name}.csv", index=False)
+    text = report(df)
+    (RESULTS / f"{name}.md").write_text(text)
+    print(text)
+    return 0
+
+
 def header(title: str) -> str:
     """The first lines of a results markdown file: what made it, where and when."""
     p = provenance()

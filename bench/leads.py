@@ -148,15 +148,7 @@ def main() -> int:
     root = benchlib.runs_root(args.runs)
     cal_root = Path(args.cal_runs).resolve() if args.cal_runs else root
     df = pd.DataFrame(bulk_rows(cal_root, args.jobs, args.run) + impact_rows(root, args.jobs, args.run))
-    if df.empty:
-        print("nothing measured yet")
-        return 1
-    df = df.assign(**benchlib.provenance())
-    df.to_csv(benchlib.RESULTS / "leads.csv", index=False)
-    text = report(df)
-    (benchlib.RESULTS / "leads.md").write_text(text)
-    print(text)
-    return 0
+    return benchlib.write_results("leads", df, report)
 
 
 if __name__ == "__main__":

@@ -93,16 +93,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
     args = ap.parse_args()
-    df = pd.DataFrame(run_rows(benchlib.runs_root(args.runs)))
-    if df.empty:
-        print("no done runs")
-        return 1
-    df = df.assign(**benchlib.provenance())
-    df.to_csv(benchlib.RESULTS / "throughput.csv", index=False)
-    text = report(df)
-    (benchlib.RESULTS / "throughput.md").write_text(text)
-    print(text)
-    return 0
+    return benchlib.write_results("throughput", pd.DataFrame(run_rows(benchlib.runs_root(args.runs))), report)
 
 
 if __name__ == "__main__":
