@@ -49,8 +49,13 @@ def bulk_rows(cal_root: Path, jobs: int, run: bool) -> list[dict]:
 
     spec = load_calibration_spec(CAL_SPEC)
     rows = []
+    committed = benchlib.RESULTS / "leads.csv"
     for name, (contacts, _, source) in LEADS.items():
-        if not run and not (cal_root / spec.name).exists():
+        if not run:  # reading never runs a test: the committed rows of the lead's bulk tests stand
+            if committed.exists():
+                old = pd.read_csv(committed)
+                cols = ["set", "kind", "quantity", "value", "sd", "n", "target", "tolerance", "source"]
+                rows += old[(old["set"] == name) & (old["kind"] == "bulk")][cols].to_dict("records")
             continue
         got = evaluate(spec, [lead_point(spec, contacts)], list(SEEDS), cal_root, jobs)[0]
         for t in spec.targets:
@@ -140,7 +145,8 @@ def report(df: pd.DataFrame) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--run", action="store_true", help="run what is missing (bulk tests and impacts), then report")
+    ap.add_argument("--run", action="store_true", help="run what is missing (bulk tests and impacts), then report; "
+                    "without it the bulk rows are the committed ones")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--runs", default=None, help="runs folder of the impacts (default $CAMPAIGN_RUNS, else runs/)")
     ap.add_argument("--cal-runs", default=None, help="runs folder of the bulk tests (default: the same)")
