@@ -124,29 +124,9 @@ def point_spec(subject: str, axis: Axis, value, grain_wall: float | None = None)
             "run": {"max_retries": 2, "hang_timeout": 3600.0}}
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace('\\', '\\\\').replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return repr(float(v)) if isinstance(v, float) else str(v)
-
-
-def spec_toml(data: dict, header: str) -> str:
-    """A study point's spec (``point_spec``) as a TOML file a cluster runs as it is (``campaign submit``)."""
-    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for table, items in data.items():
-        if isinstance(items, dict):
-            lines += ["", f"[{table}]", *(f"{k} = {_toml_value(v)}" for k, v in items.items())]
-    return "\n".join(lines) + "\n"
-
-
 def write_cluster_spec(axis: str, value: float, subject: str, grain_wall: float) -> Path:
     """bench/specs/convergence-<axis>-<value>.toml: one point beyond this machine, with its plan's size."""
-    from campaign.core.spec import parse_spec
+    from campaign.core.spec import parse_spec, spec_toml
     from campaign.execution.machine import Machine
     from campaign.execution.overview import plan_rows
 

@@ -235,7 +235,7 @@ def cmd_scorecard(args) -> int:
     from .core import catalog
     from .core.spec import _entry, _inline_material
     from .execution.runner import find_runs_root
-    from .science.scorecard import markdown, paper_specs, scorecard
+    from .science.scorecard import markdown, paper_spec_data, paper_specs, scorecard, spec_files
 
     if args.update and not args.out:
         from .errors import SpecError
@@ -253,6 +253,10 @@ def cmd_scorecard(args) -> int:
     material = _entry("--material", args.material, catalog.MATERIALS, _inline_material, None) if args.material else None
     only = tuple(c for c in (args.campaigns or "").split(",") if c)
     specs = paper_specs(args.level, scene, material, only=only)
+    cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
+    if args.write_specs:
+        return _write_scorecard_specs(Path(args.write_specs), spec_files(paper_spec_data(args.level, scene, material,
+                                                                                        only=only), cmd))
     root = find_runs_root(specs[0].source, args.runs)
     if args.run:
         from .execution.machine import Machine
@@ -261,7 +265,6 @@ def cmd_scorecard(args) -> int:
         for spec in specs:
             run_campaign(spec, root, Machine.from_env(), jobs=args.jobs, live=False)
     targets = tuple(t for t in (args.targets or "").split(",") if t)
-    cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
     from .execution.runner import git_commit
 
     provenance = {"command": cmd, "commit": git_commit() or "unknown", "date": time.strftime("%Y-%m-%d")}
@@ -283,6 +286,26 @@ def cmd_scorecard(args) -> int:
         df.to_csv(out.with_suffix(".csv"), index=False)
         print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.csv')}")
     print(text)
+    return 0
+
+
+def _write_scorecard_specs(folder: Path, files: dict[str, str]) -> int:
+    """Write the scorecard's campaigns as spec files (for a cluster) and say what each costs; runs nothing."""
+    from .core.spec import load_spec
+    from .execution.machine import Machine
+    from .execution.overview import plan_rows
+    from .execution.runner import find_runs_root
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    for name in files:
+        spec = load_spec(folder / name)
+        rows, _, _ = plan_rows(spec, find_runs_root(spec.source, None), Machine.from_env())
+        core_h = sum(r["core_seconds"] for r in rows) / 3600
+        print(f"wrote {folder / name}: {len(rows)} run(s), ~{core_h:.1f} core-hours by campaign plan's estimate")
+    print(f"submit each with: campaign submit {folder}/<name>.toml --scheduler slurm; then the same scorecard "
+          "command without --write-specs (and --runs at their runs) scores them")
     return 0
 
 
@@ -679,6 +702,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="also write OUT.md and OUT.csv, e.g. bench/results/scorecard")
     p.add_argument("--update", action="store_true",
                    help="with --out: replace only the rows of these campaigns in OUT.csv, keep the others")
+    p.add_argument("--write-specs", default=None, metavar="DIR",
+                   help="write these campaigns as spec files into DIR (to submit to a cluster) and run nothing")
     p = spec_cmd("gc", cmd_gc, "list (or remove) run folders that no case of the spec owns")
     p.add_argument("--remove", action="store_true", help="remove them (otherwise only list)")
     p = cmd("exec-run", cmd_exec_run, "run one prepared run folder (what a batch task does)")

@@ -76,7 +76,9 @@ def test_the_cluster_specs_of_the_study_plan_the_study_s_own_runs():
         value = float(value.replace("p", "."))
         point = parse_spec(convergence.point_spec("sphere", convergence.AXES[axis], value, 4.5))
         assert benchlib.planned_case_keys(load_spec(path)) == benchlib.planned_case_keys(point), path.name
-    text = convergence.spec_toml({"name": "x", "bed": {"a": 1e12, "b": "q\"s"}, "sweep": {"v": [1.0, 2]}}, "h")
+    from campaign.core.spec import spec_toml
     import tomllib
 
-    assert tomllib.loads(text) == {"name": "x", "bed": {"a": 1e12, "b": "q\"s"}, "sweep": {"v": [1.0, 2]}}
+    data = {"name": "x", "ok": True, "bed": {"a": 1e12, "b": "q\"s", "material": {"id": "m", "friction": 0.1}},
+            "sweep": {"v": [1.0, 2]}, "run": {"output": {"every": 3}}}
+    assert tomllib.loads(spec_toml(data, "h\n\nmore")) == data

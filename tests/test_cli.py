@@ -193,3 +193,28 @@ def test_scorecard_of_some_campaigns_reads_only_those_and_names_the_allowed_ones
     grown = campaign_cli("scorecard", "--campaigns", "fig2-bronze-depth", "--runs", tmp_path / "runs", "--update",
                          "--out", tmp_path / "sc", check=True)
     assert "Rows made by:" in grown.stdout and (tmp_path / "sc.csv").exists() and (tmp_path / "sc.md").exists()
+
+
+def test_scorecard_writes_its_campaigns_as_specs_a_cluster_runs_and_they_plan_the_scorecards_runs(tmp_path):
+    from campaign.core import catalog
+    from campaign.core.identity import Namer
+    from campaign.core.plan import make_plan
+    from campaign.core.spec import load_spec
+    from campaign.science.scorecard import paper_specs
+
+    out = tmp_path / "specs"
+    p = campaign_cli("scorecard", "--level", "draft", "--material", "glass-beads-bulk", "--campaigns",
+                     "steel-geff-series,fig6-disk", "--write-specs", out, "--runs", tmp_path / "runs", check=True)
+    files = sorted(out.glob("*.toml"))
+    assert [f.name for f in files] == ["paper-fig6-disk--draft-glass-beads-bulk.toml",
+                                       "paper-steel-geff--draft-glass-beads-bulk.toml"]
+    assert "core-hours" in p.stdout and "campaign submit" in p.stdout and not (tmp_path / "runs").exists()
+    name_of = Namer("3.8.0")
+    wanted = paper_specs("draft", material=catalog.MATERIALS["glass-beads-bulk"], only=("fig6-disk", "steel-geff-series"))
+    for path, spec in zip(files, wanted):
+        written = load_spec(path)
+        assert written.name == spec.name and "--write-specs" in path.read_text().split("name =")[0]
+        a, b = make_plan(written, "3.8.0"), make_plan(spec, "3.8.0")
+        assert [name_of(x.params) for x in (*a.beds, *a.impacts)] == [name_of(x.params) for x in (*b.beds, *b.impacts)]
+    bad = campaign_cli("scorecard", "--material", "glass-beeds", "--write-specs", out)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "glass-beads-bulk" in bad.stderr

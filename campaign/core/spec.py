@@ -374,3 +374,36 @@ def load_spec(path) -> Spec:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError("spec", str(path), f"is not valid TOML: {exc}") from None
     return parse_spec(data, source=str(path))
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace('\\', '\\\\').replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, int):
+        return str(v)
+    raise SpecError("spec_toml", repr(v), "a bool, string, number or list of them")
+
+
+def spec_toml(data: dict, header: str = "") -> str:
+    """A spec as TOML text (the inverse of ``tomllib.loads`` for what a spec holds: scalars, lists, and
+    tables nested to any depth, e.g. ``[bed.material]``), a header of comment lines first.  What it
+    writes parses back to ``data`` (tests/test_bench_rows.py)."""
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
+
+    def table(prefix: str, items: dict) -> None:
+        scalars = [f"{k} = {_toml_value(v)}" for k, v in items.items() if not isinstance(v, dict)]
+        if prefix and (scalars or not any(isinstance(v, dict) for v in items.values())):
+            lines.extend(["", f"[{prefix}]"])
+        lines.extend(scalars)
+        for k, v in items.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{k}" if prefix else k, v)
+
+    table("", data)
+    return "\n".join(lines) + "\n"

@@ -12,7 +12,6 @@ calibration was fitted to is a *target* (named by the calibrated material's prov
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +42,16 @@ def paper_campaigns() -> list[str]:
     return sorted(p.stem for p in PAPER_DIR.glob("*.toml"))
 
 
-def paper_specs(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
-                only: tuple[str, ...] = ()) -> list:
-    """The paper's built-in campaigns (``only`` these, by file stem), optionally at another level, scene or
-    material (another folder name)."""
+def paper_spec_data(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
+                    only: tuple[str, ...] = ()) -> dict[str, dict]:
+    """{file stem: spec data} of the paper's built-in campaigns (``only`` these, by file stem) as TOML holds
+    them, optionally at another level, scene or catalogue material, renamed (another folder) when changed.
+    The one place where a scorecard's campaign is defined: ``paper_specs`` parses these and ``spec_files``
+    writes them for a cluster, so both plan the same runs."""
+    import copy
+
     from ..core.plan import spec_fidelity
-    from ..core.scene import level_material
-    from ..core.spec import FIDELITY, SpecError, load_spec, scene_overrides
+    from ..core.spec import FIDELITY, SpecError, parse_spec, scene_overrides, tomllib
 
     if level is not None and level not in FIDELITY:
         raise SpecError("--level", level, "allowed: " + ", ".join(FIDELITY))
@@ -57,23 +59,55 @@ def paper_specs(level: str | None = None, scene: dict | None = None, material=No
     for name in only:
         if name not in paper_campaigns():
             raise SpecError("--campaigns", name, "allowed: " + ", ".join(paper_campaigns()))
-    out = []
+    if material is not None:
+        from ..core.catalog import MATERIALS
+
+        if MATERIALS.get(material.id) is None:
+            raise SpecError("--material", material.id, "a catalogue id: " + ", ".join(MATERIALS))
+    out = {}
     for path in sorted(PAPER_DIR.glob("*.toml")):
         if only and path.stem not in only:
             continue
-        spec = load_spec(path)
-        changes = {}
-        if level:
-            changes["fidelity"] = level
-        if extra:
-            changes["scene"] = tuple(sorted({**dict(spec.scene), **dict(extra)}.items()))
-        if material is not None:
-            changes["material"] = level_material(material, FIDELITY[level or spec.fidelity])
-        if changes:
-            changed = replace(spec, **changes)
-            spec = replace(changed, name=_safe_name(spec.name, suffix or spec_fidelity(changed).name
-                                                    + (f"-{material.id}" if material is not None else "")))
-        out.append(spec)
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        if level or extra or material is not None:
+            data = copy.deepcopy(data)
+            if level:
+                data["fidelity"] = level
+            if extra:
+                data["scene"] = {**data.get("scene", {}), **dict(extra)}
+            if material is not None:
+                data["bed"]["material"] = material.id
+            tag = suffix or (spec_fidelity(parse_spec(data, source=str(path))).name
+                             + (f"-{material.id}" if material is not None else ""))
+            data["name"] = _safe_name(data["name"], tag)
+        out[path.stem] = data
+    return out
+
+
+def paper_specs(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
+                only: tuple[str, ...] = ()) -> list:
+    """The paper's built-in campaigns (``only`` these, by file stem), optionally at another level, scene or
+    material (another folder name)."""
+    from ..core.spec import parse_spec
+
+    return [parse_spec(data, source=str(PAPER_DIR / f"{stem}.toml"))
+            for stem, data in paper_spec_data(level, scene, material, suffix, only).items()]
+
+
+def spec_files(data: dict[str, dict], command: str) -> dict[str, str]:
+    """{file name: TOML text} of ``paper_spec_data``'s campaigns, each a spec a cluster runs as it is
+    (``campaign submit``); ``command`` (the scorecard's own) is written at its top."""
+    from ..core.spec import spec_toml
+
+    out = {}
+    for stem, d in data.items():
+        header = (f"The paper's campaign {stem} (campaigns/paper/{stem}.toml) as the scorecard runs it, written by\n"
+                  f"`{command}`.\nOn a cluster:\n"
+                  f"  campaign plan   {d['name']}.toml\n"
+                  f"  campaign submit {d['name']}.toml --scheduler slurm --ranks-per-run 4\n"
+                  "then the same `campaign scorecard` (without --write-specs, with --runs at these runs) scores them\n"
+                  "with the rest: the runs are the scorecard's own (the same name, parameters and run folders).")
+        out[f"{d['name']}.toml"] = spec_toml(d, header)
     return out
 
 
