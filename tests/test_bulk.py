@@ -77,3 +77,36 @@ def test_a_material_poured_with_a_lower_friction_packs_denser_and_skips_the_rock
     for q in (loose, dense):
         assert q["phi_rocked"] == q["phi_poured"]  # nothing rocked
     assert dense["phi_poured"] > loose["phi_poured"] + 0.01
+
+
+def test_the_rolling_model_is_a_materials_choice_and_cdt_renames_nothing():
+    from campaign.core.identity import params_dict
+
+    epsd2 = dataclasses.replace(GLASS, rolling_model="epsd2")
+    cdt_p, epsd2_p = shear_params(GLASS), shear_params(epsd2)
+    # "cdt", the one model before the field existed, stays out of the identity: no run renamed, no result re-keyed
+    assert "rolling_model" not in params_dict(cdt_p.contacts) and params_dict(epsd2_p.contacts)["rolling_model"] == "epsd2"
+    assert identify(cdt_p, "v") != identify(epsd2_p, "v")
+    for p, model in ((cdt_p, "cdt"), (epsd2_p, "epsd2")):
+        deck = render(p)["in.shear"]
+        assert f"rolling_friction {model}" in deck and "rolling_friction " + {"cdt": "epsd2", "epsd2": "cdt"}[model] not in deck
+    from campaign.core.spec import parse_spec
+    from campaign.errors import SpecError
+
+    base = {"name": "x", "bed": {"container": "pvc-bucket", "material": {"d_min": 3e-4, "d_max": 4e-4,
+                                                                          "bulk_density": 1560.0}},
+            "sweep": {"impactor": ["steel-sphere-1.3"], "v_c": [1.0], "g_eff": [9.81]}}
+    base["bed"]["material"]["rolling_model"] = "epsd2"
+    assert parse_spec(base).material.rolling_model == "epsd2"
+    base["bed"]["material"]["rolling_model"] = "epsd"
+    with pytest.raises(SpecError, match=r"rolling_model.*allowed: cdt, epsd2"):
+        parse_spec(base)
+
+
+@needs_liggghts
+def test_a_shear_cell_runs_with_the_epsd2_rolling_model(tmp_path):
+    kw = dict(pressure=500.0, cell_d=5, height_d=6, strain=0.6, inertial=1e-2)
+    st = _run(tmp_path, shear_params(dataclasses.replace(GLASS, rolling_model="epsd2"), **kw), "epsd2")
+    assert "rolling_friction epsd2" in (tmp_path / "epsd2" / "in.shear").read_text()
+    q = st["shear"]
+    assert 0.5 < q["phi_cs"] < 0.7 and 0.05 < q["mu_cs"] < 1.0 and q["strain"] > 0.5

@@ -29,11 +29,20 @@ BASE = {"name": "c", "material": "glass-beads", "free": {"friction": [0.1, 0.9]}
     ({"tests": {"pile": {"radius": 3}}}, "tests.pile.radius"),
     ({"material": "glass"}, "material"),
     ({"budget": 0}, "budget"),
+    ({"rolling_model": "epsd3"}, "rolling_model"),
 ])
 def test_bad_calibration_specs_name_the_key(change, key):
     with pytest.raises(SpecError) as err:
         parse_calibration_spec({**BASE, **change}, "cal.toml")
     assert err.value.key == key and str(err.value).startswith(f"cal.toml: {key} = ")
+
+
+def test_a_calibration_holds_its_rolling_model_fixed_and_every_candidate_has_it():
+    from campaign.science.calibration import candidate
+
+    assert parse_calibration_spec(BASE).material.rolling_model == "cdt"
+    spec = parse_calibration_spec({**BASE, "rolling_model": "epsd2"})
+    assert spec.material.rolling_model == "epsd2" and candidate(spec, [0.5]).rolling_model == "epsd2"
 
 
 def test_the_cost_is_the_sum_of_squared_misses_in_tolerances():

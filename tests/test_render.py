@@ -63,7 +63,7 @@ def test_contacts_lift_liggghts_si_modulus_bounds_only_when_needed(youngs, soft,
     from types import SimpleNamespace
 
     c = SimpleNamespace(youngs=youngs, poisson=[0.3] * 3, restitution=[0.5] * 9, friction=[0.5] * 9,
-                        rolling=[0.1] * 9)
+                        rolling=[0.1] * 9, rolling_model="cdt")
     text = render_template("contacts.j2", {"p": SimpleNamespace(contacts=c)})
     assert ("soft_particles yes" in text) == soft
     assert ("hard_particles yes" in text) == hard

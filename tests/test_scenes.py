@@ -127,3 +127,26 @@ def test_a_bed_poured_with_less_friction_is_denser(tmp_path):
         log = (bed_dir / "log.liggghts").read_text()
         assert ("CAMPAIGN friction restored" in log) == (label == "dense")
     assert density["dense"] > 1.03 * density["loose"], density
+
+
+@needs_liggghts
+def test_a_bed_and_its_impact_run_with_the_epsd2_rolling_model(tmp_path):
+    # the bed and the impact that reads its restart must declare the same contact model (LIGGGHTS refuses a
+    # change of contact history model): both take it from the material
+    (tmp_path / "runs").mkdir()
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "epsd2"\nfidelity = "tiny"\n[bed]\ncontainer = "pvc-bucket"\nseed = 5\n'
+                    '[bed.material]\nid = "glass-epsd2"\nd_min = 0.00025\nd_max = 0.00042\nbulk_density = 1560.0\n'
+                    'friction = 0.3\nrolling_friction = 0.1\nrolling_model = "epsd2"\n'
+                    '[sweep]\nimpactor = ["steel-sphere-1.3"]\nv_c = [2.0]\ng_eff = [9.81]\n')
+    campaign_cli("run", spec, check=True)
+    rep = json.loads(campaign_cli("status", spec, "--json", check=True).stdout)
+    assert rep["counts"] == {"done": 2}
+    cdir = tmp_path / "runs" / "epsd2"
+    for deck in (next(cdir.glob("bed-*/in.bed")), next(cdir.glob("impact-*/in.impact"))):
+        text = deck.read_text()
+        assert "rolling_friction epsd2" in text and "rolling_friction cdt" not in text
+    import campaign
+
+    q = campaign.results(spec).iloc[0]
+    assert 0 < q.d < 0.05 and q.t_c > 0

@@ -26,6 +26,15 @@ from pathlib import Path
 # overlap check of the scene model.
 DEM_YOUNGS_MODULUS = 5.0e7
 
+# LIGGGHTS' rolling-resistance models a material may use (``gran rolling_friction <model>``), each with the
+# same coefficient (coefficientRollingFriction): the one registry of them (spec, calibration, decks).
+ROLLING_MODELS = {
+    "cdt": "constant directional torque mu_r F_n R* against the relative rolling, at any rolling speed "
+           "(it also resists the fast shear around an intruder; oscillates at rest)",
+    "epsd2": "elastic-plastic spring (Iwashita & Oda): a rolling spring k_r = k_t R*^2, capped at mu_r F_n R*; "
+             "resists the start of rolling, not its speed; no damping",
+}
+
 
 @dataclass(frozen=True)
 class Material:
@@ -44,11 +53,13 @@ class Material:
     poisson: float
     restitution: float  # grain-grain
     friction: float  # grain-grain sliding
-    rolling_friction: float  # grain-grain, constant directional torque model (cdt)
+    rolling_friction: float  # grain-grain coefficient of rolling friction, of the model ``rolling_model``
     youngs_modulus: float = DEM_YOUNGS_MODULUS  # Pa, the DEM value
     # the DEM's preparation: grains poured with this grain-grain friction, the material's restored once
     # settled (a denser bed, standing in for the paper's rocking); None: poured with the material's own
     pour_friction: float | None = None
+    # LIGGGHTS' rolling-resistance model of every contact (ROLLING_MODELS); the bed and its impacts share it
+    rolling_model: str = "cdt"
     # provenance of a calibrated entry (campaign calibrate-material): targets, achieved values, evaluations
     calibration: dict | None = field(default=None, compare=False, hash=False, repr=False)
 

@@ -33,11 +33,23 @@ _REF_RE = re.compile(r"""{%-?\s*(?:include|extends|import|from)\s+["']([^"']+)["
 _SCALARS = (float, int, str, bool, type(None))
 
 
+IDENTITY_DEFAULT = "identity_default"  # field metadata: left out of the JSON (and the identity) at this value
+
+
 def params_dict(obj) -> dict:
     """The JSON form of frozen parameters: fields in order, nested dataclasses as dicts, tuples kept.
 
-    The same JSON as ``dataclasses.asdict`` (which deep-copies every value: 20x slower at 10,000 runs)."""
-    return {name: _plain(getattr(obj, name)) for name in obj.__dataclass_fields__}
+    The same JSON as ``dataclasses.asdict`` (which deep-copies every value: 20x slower at 10,000 runs),
+    but for a field added after runs were made whose default reproduces them: declared with
+    ``metadata={IDENTITY_DEFAULT: default}``, it is left out while at that default, so adding it renames
+    no run and re-keys no result (``Contacts.rolling_model``: "cdt", the one model before it)."""
+    out = {}
+    for name, f in obj.__dataclass_fields__.items():
+        value = getattr(obj, name)
+        if IDENTITY_DEFAULT in f.metadata and value == f.metadata[IDENTITY_DEFAULT]:
+            continue
+        out[name] = _plain(value)
+    return out
 
 
 def _plain(v):

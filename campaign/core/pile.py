@@ -91,6 +91,7 @@ def pile_params(mat: Material, seed: int = 1, cylinder_d: float = CYLINDER_D) ->
         restitution=(e,) * 9,
         friction=(mu, mu, FLOOR_FRICTION, mu, mu, FLOOR_FRICTION, FLOOR_FRICTION, FLOOR_FRICTION, FLOOR_FRICTION),
         rolling=(mur, mur, FLOOR_ROLLING, mur, mur, FLOOR_ROLLING, FLOOR_ROLLING, FLOOR_ROLLING, FLOOR_ROLLING),
+        rolling_model=mat.rolling_model,
     )
     return PileParams(
         material=mat.id, seeds=primes_for(seed), grain_bins=bins, grain_density=rho_p,

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 from .catalog import SOLIDS, Container, Impactor, Material
-from .identity import params_dict
+from .identity import IDENTITY_DEFAULT, params_dict
 from .scene import (FIDELITY, G_EARTH, Case, Fidelity, Scene, impact_material, impactor_modulus, settle_estimate,
                     size_scene, solid_modulus)
 from .spec import Spec
@@ -33,6 +33,9 @@ class Contacts:
     restitution: tuple[float, ...]
     friction: tuple[float, ...]
     rolling: tuple[float, ...]
+    # every contact's rolling-resistance model (catalog.ROLLING_MODELS); "cdt" was the only one before
+    # the field existed, so at "cdt" it stays out of a run's identity (identity.params_dict)
+    rolling_model: str = field(default="cdt", metadata={IDENTITY_DEFAULT: "cdt"})
 
 
 def _matrix(gg, gi, gw):
@@ -44,7 +47,7 @@ def uniform_contacts(material: Material) -> Contacts:
     """Every pair of types made of the grains' own material (a bulk test's walls of the same glass)."""
     return Contacts(youngs=(material.youngs_modulus,) * 3, poisson=(material.poisson,) * 3,
                     restitution=(material.restitution,) * 9, friction=(material.friction,) * 9,
-                    rolling=(material.rolling_friction,) * 9)
+                    rolling=(material.rolling_friction,) * 9, rolling_model=material.rolling_model)
 
 
 def contacts_for(material: Material, impactor: Impactor | None, container: Container, wall_is_real: bool) -> Contacts:
@@ -66,7 +69,7 @@ def contacts_for(material: Material, impactor: Impactor | None, container: Conta
         youngs=(E_g, E_i, E_w), poisson=(nu_g, nu_i, nu_w),
         restitution=_matrix(material.restitution, e_i, e_w),
         friction=_matrix(material.friction, f_i, f_w),
-        rolling=_matrix(material.rolling_friction, r_i, r_w),
+        rolling=_matrix(material.rolling_friction, r_i, r_w), rolling_model=material.rolling_model,
     )
 
 

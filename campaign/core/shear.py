@@ -94,7 +94,7 @@ def shear_params(mat: Material, pressure: float = 500.0, seed: int = 1, cell_d: 
     e, mu, mur = mat.restitution, mat.friction, mat.rolling_friction
     contacts = Contacts(youngs=(mat.youngs_modulus,) * 3, poisson=(mat.poisson,) * 3, restitution=(e,) * 9,
                         friction=(mu, FLAT_FRICTION, mu, FLAT_FRICTION, FLAT_FRICTION, mu, mu, mu, mu),
-                        rolling=(mur,) * 9)
+                        rolling=(mur,) * 9, rolling_model=mat.rolling_model)
     return ShearParams(
         material=mat.id, pressure=pressure, seeds=primes_for(seed), grain_bins=bins, grain_density=rho_p,
         contacts=contacts, box=(0.0, L, 0.0, L, 0.0, z_top0 + 2 * plate_d), plate_d=plate_d, plate_n=n_side,

@@ -195,7 +195,7 @@ MATERIAL_FIELDS = {
 
 
 def _inline_material(key, t, source) -> Material:
-    allowed = set(MATERIAL_FIELDS) | {"id", "name", "shape", "size_distribution"}
+    allowed = set(MATERIAL_FIELDS) | {"id", "name", "shape", "size_distribution", "rolling_model"}
     _keys(key, t, allowed, source, required=("d_min", "d_max", "bulk_density"))
     vals = {}
     for k, (lo, hi, default) in MATERIAL_FIELDS.items():
@@ -204,6 +204,7 @@ def _inline_material(key, t, source) -> Material:
     if vals["d_min"] > vals["d_max"]:
         raise SpecError(f"{key}.d_min", vals["d_min"], f"must not exceed {key}.d_max = {vals['d_max']:g}", source)
     dist = _choice(f"{key}.size_distribution", t.get("size_distribution", "uniform"), {"uniform", "bimodal"}, source)
+    rolling_model = _choice(f"{key}.rolling_model", t.get("rolling_model", "cdt"), catalog.ROLLING_MODELS, source)
     shape = _string(f"{key}.shape", t.get("shape", "sphere"), ID_RE, "lower-case letters, digits, '-', '_', '.'", source)
     mid = t.get("id")
     if mid is None:
@@ -211,7 +212,7 @@ def _inline_material(key, t, source) -> Material:
     mid = _string(f"{key}.id", mid, ID_RE, "lower-case letters, digits, '-', '_', '.' (at most 64)", source)
     name = t.get("name", mid)
     _string(f"{key}.name", name, re.compile(r"^[A-Za-z0-9 _.,()/-]{1,80}$"), "letters, digits, spaces and _.,()/- (at most 80)", source)
-    return Material(id=mid, name=name, size_distribution=dist, shape=shape, **vals)
+    return Material(id=mid, name=name, size_distribution=dist, shape=shape, rolling_model=rolling_model, **vals)
 
 
 def _inline_container(key, t, source) -> Container:

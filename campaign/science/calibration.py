@@ -12,6 +12,8 @@ budget (parameter sets evaluated) and the tests' sizes:
     budget = 48                         # parameter sets (CMA-ES: popsize a generation)
     popsize = 8
     sigma0 = 0.3                        # initial step, in units of each parameter's range
+    rolling_model = "epsd2"             # optional: the rolling-resistance model (catalog.ROLLING_MODELS), held
+                                        # fixed over the search (the material's otherwise); two specs compare two
     [free]                              # material fields, [low, high]
     friction = [0.1, 0.9]
     rolling_friction = [0.0, 0.4]
@@ -61,7 +63,7 @@ TEST_OPTIONS = {  # keywords of each test's params function a spec may set
 }
 TARGET_KEYS = {"test", "field", "value", "tolerance", "source", "pressure"}
 TOP_KEYS = {"name", "material", "id", "seeds", "validation_seeds", "budget", "popsize", "sigma0", "free", "targets",
-            "tests", "description"}  # description: free text, kept with the record
+            "tests", "description", "rolling_model"}  # description: free text, kept with the record
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,11 @@ def parse_calibration_spec(data: dict, source: str = "") -> CalibrationSpec:
     _keys("", data, TOP_KEYS, src, required=("name", "material", "free", "targets"))
     name = _string("name", data["name"], NAME_RE, "letters, digits, '_.-' (at most 64)", src)
     material = _entry("material", data["material"], catalog.MATERIALS, _inline_material, src)
+    if "rolling_model" in data:  # the rolling-resistance model: a choice held fixed over the search
+        from ..core.spec import _choice
+
+        material = dataclasses.replace(material, rolling_model=_choice("rolling_model", data["rolling_model"],
+                                                                       catalog.ROLLING_MODELS, src))
     out_id = _string("id", data.get("id", f"{material.id}-calibrated"), ID_RE, "lower-case letters, digits, '_.-'", src)
     free_t = _table("free", data["free"], src)
     _keys("free", free_t, set(FREE_FIELDS), src)
