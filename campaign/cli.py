@@ -183,7 +183,8 @@ def cmd_status(args) -> int:
             print(f"  flagged     {r['label']} [{r['run']}]: {c['name']}: {c['detail']}")
     if rep["orphans"]:
         print(f"note: {len(rep['orphans'])} run folder(s) in {rep['dir']} belong to no case of this spec "
-              f"(an older template or LIGGGHTS, or another spec of the same name): {_again(args, 'gc')} lists them")
+              f"(an older template or LIGGGHTS, or another spec of the same name): {_again(args, 'gc')} lists them; "
+              f"{_again(args, 'run')} adopts the done ones whose decks the present templates render the same")
     stale = sum(bool(r.get("stale")) for r in rep["runs"])
     if stale:
         print(f"note: {stale} impact(s) have results from another post-processor: {_again(args, 'reduce')} re-derives them")

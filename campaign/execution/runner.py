@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from . import failures, integrity
+from .adopt import adopt
 from ..errors import ReadError, RunError, SetupError
 from .machine import Machine
 from .graph import TaskGraph
@@ -557,6 +558,7 @@ def run_plan(plan: Plan, version: str, runs_root: Path, machine: Machine, jobs: 
     spec = plan.spec
     cdir = campaign_dir(spec, runs_root)
     with campaign_lock(cdir, wait=wait_lock):
+        adopt(*tasks_for(plan, cdir, version, prepare=False), cdir, version, log)  # the same runs, renamed
         beds, impacts = tasks_for(plan, cdir, version)
         all_tasks = beds + impacts
         healed = heal_all(all_tasks, log)
