@@ -236,7 +236,7 @@ def cmd_scorecard(args) -> int:
     from .core import catalog
     from .core.spec import _entry, _inline_material
     from .execution.runner import find_runs_root
-    from .science.scorecard import markdown, paper_spec_data, paper_specs, scorecard, spec_files
+    from .science.scorecard import markdown, paper_spec_data, paper_specs, read_csv, scorecard, spec_files
 
     if args.update and not args.out:
         from .errors import SpecError
@@ -272,7 +272,7 @@ def cmd_scorecard(args) -> int:
     previous = None
     if args.update:
         old_csv = Path(args.out).with_suffix(".csv")
-        previous = pd.read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
+        previous = read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
     df = scorecard(specs, root, material, targets, provenance, previous)
     part = ((f"level {args.level or 'as each spec says'}" + (f", scene {scene}" if scene else "")
              + (f", material {material.id}" if material is not None else "")))
@@ -368,7 +368,12 @@ def _batch_tasks(spec, root, prepare: bool):
 
     version = Machine.from_env().version()
     cdir = campaign_dir(spec, root)
-    return cdir, *tasks_for(make_plan(spec, version), cdir, version, prepare=prepare)
+    plan = make_plan(spec, version)
+    if prepare:  # as `campaign run` does: the done runs a template change renamed are adopted, not resubmitted
+        from .execution.adopt import adopt
+
+        adopt(*tasks_for(plan, cdir, version, prepare=False), cdir, version)
+    return cdir, *tasks_for(plan, cdir, version, prepare=prepare)
 
 
 def cmd_submit(args) -> int:

@@ -308,6 +308,18 @@ def test_a_scorecard_grown_by_parts_replaces_only_the_rows_of_the_campaigns_scor
     assert "fig2_slope" not in missing and "disk_Fz" in missing and len(missing) == len(PAPER) - 3
     assert f"**not scored yet** ({len(missing)} of the paper's {len(PAPER)} numbers" in text
     assert "| `t0_vs_g_k` (Fig. 8(c)" in text and "steel-geff-series |" in text
+    # a scorecard read back from its CSV prints as it was scored (numbers and claims' text in one column)
+    import tempfile
+
+    from campaign.science.scorecard import read_csv
+
+    claim = pd.DataFrame([{**_row("Fig. 2", "linear", None, "r^2 = 0.99", math.nan, "paper-fig2--draft",
+                                  paper_text="linear"), "command": "c", "commit": "cccc", "date": "2026-12-17"}])
+    both = pd.concat([got, claim], ignore_index=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        both.to_csv(Path(tmp) / "sc.csv", index=False)
+        again = markdown(read_csv(Path(tmp) / "sc.csv"), "note")
+    assert again == markdown(both, "note") and "0.0189 s" in again and "r^2 = 0.99" in again
 
 
 def test_a_calibrated_materials_targets_are_scored_apart_on_its_fresh_seeds():

@@ -267,6 +267,26 @@ def merge(old: pd.DataFrame, new: pd.DataFrame, scored: set[str]) -> pd.DataFram
     return pd.concat([keep, new], ignore_index=True) if len(keep) else new.reset_index(drop=True)
 
 
+def read_csv(path: Path) -> pd.DataFrame:
+    """A scorecard written by ``campaign scorecard --out`` as it was scored: a column holding numbers and
+    claims' text alike (paper, dem) reads back as text, so its numbers are made numbers again (else a
+    grown scorecard prints the rows it kept unformatted and without their units)."""
+    df = pd.read_csv(path)
+
+    def number(v):
+        if isinstance(v, str):
+            try:
+                return float(v)
+            except ValueError:
+                return v
+        return v
+
+    for col in ("paper", "dem", "error"):
+        if col in df.columns and not pd.api.types.is_numeric_dtype(df[col]):
+            df[col] = df[col].map(number).astype(object)
+    return df
+
+
 def provenance_lines(df: pd.DataFrame) -> list[str]:
     """One line per (command, commit, date) that made rows of the scorecard."""
     if not {"command", "commit", "date"} <= set(df.columns):
@@ -306,7 +326,8 @@ def markdown(df: pd.DataFrame, title_note: str = "") -> str:
             mark = "-" if r["pass"] is None or (isinstance(r["pass"], float) and math.isnan(r["pass"])) else \
                 ("yes" if r["pass"] else "no")
             paper = r["paper"] if isinstance(r["paper"], str) else (
-                "-" if r["paper"] is None or not math.isfinite(float(r["paper"])) else f"{r['paper']:g} {r['unit']}".strip())
+                "-" if r["paper"] is None or not math.isfinite(float(r["paper"])) else
+                f"{r['paper']:g} {r['unit'] if isinstance(r['unit'], str) else ''}".strip())
             tol = r["tolerance"] if isinstance(r["tolerance"], str) else ""  # (a claim has none; NaN read back)
             lines.append(f"| {r['figure']} | {r['quantity']} | {paper} | {fmt(r['dem'], r['error'])} | {tol} | "
                          f"{mark} | {r['campaign']} |")
