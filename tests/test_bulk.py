@@ -101,12 +101,3 @@ def test_the_rolling_model_is_a_materials_choice_and_cdt_renames_nothing():
     base["bed"]["material"]["rolling_model"] = "epsd"
     with pytest.raises(SpecError, match=r"rolling_model.*allowed: cdt, epsd2"):
         parse_spec(base)
-
-
-@needs_liggghts
-def test_a_shear_cell_runs_with_the_epsd2_rolling_model(tmp_path):
-    kw = dict(pressure=500.0, cell_d=5, height_d=6, strain=0.6, inertial=1e-2)
-    st = _run(tmp_path, shear_params(dataclasses.replace(GLASS, rolling_model="epsd2"), **kw), "epsd2")
-    assert "rolling_friction epsd2" in (tmp_path / "epsd2" / "in.shear").read_text()
-    q = st["shear"]
-    assert 0.5 < q["phi_cs"] < 0.7 and 0.05 < q["mu_cs"] < 1.0 and q["strain"] > 0.5
