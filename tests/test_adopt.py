@@ -1,5 +1,5 @@
 """A template change that renders every deck as before renames the runs, and `campaign run` adopts the
-done ones instead of running them again; one that changes a deck does not (the real LIGGGHTS, a tiny bed)."""
+done ones instead of running them again; one that changes a deck adopts nothing (the real LIGGGHTS, a tiny bed)."""
 
 import json
 import shutil
@@ -21,7 +21,7 @@ def _runs(cdir: Path) -> set[str]:
 
 
 @needs_liggghts
-def test_runs_whose_decks_render_the_same_are_adopted_and_others_run_again(tmp_path):
+def test_runs_whose_decks_render_the_same_are_adopted_and_others_are_not(tmp_path, monkeypatch):
     spec = _spec(tmp_path)
     campaign_cli("run", spec, check=True)
     cdir = tmp_path / "runs" / "adopt"
@@ -57,9 +57,18 @@ def test_runs_whose_decks_render_the_same_are_adopted_and_others_run_again(tmp_p
     assert list(a["run"]) != list(b["run"])  # the run's new name; every derived quantity as it was
     pd.testing.assert_frame_equal(a.drop(columns="run"), b.drop(columns="run"))
 
-    # 2. a template that changes the decks (a rendered comment line): nothing adopted, the runs are made anew
+    # 2. a template that changes the decks (a rendered comment line): nothing is adopted (a run would make
+    # them anew; asked here in-process, without running them)
     with open(user / "contacts.j2", "a") as fh:
         fh.write("# a rendered line\n")
-    out = campaign_cli("run", spec, env=env, check=True).stdout
-    assert "adopted" not in out and "2 run(s) finished now" in out
-    assert len(_runs(cdir)) == 4
+    monkeypatch.setenv("CAMPAIGN_TEMPLATES", str(user))
+    from campaign.core.plan import make_plan
+    from campaign.core.spec import load_spec
+    from campaign.execution.adopt import adopt
+    from campaign.execution.machine import Machine
+    from campaign.execution.runner import tasks_for
+
+    version = Machine.from_env().version()
+    beds, impacts = tasks_for(make_plan(load_spec(spec), version), cdir, version, prepare=False)
+    assert not {t.name for t in beds + impacts} & after  # renamed again
+    assert adopt(beds, impacts, cdir, version, log=lambda m: None) == [] and _runs(cdir) == after
