@@ -28,7 +28,7 @@ import benchlib
 
 
 def run_rows(root: Path) -> list[dict]:
-    from campaign.execution.machine import THROUGHPUT_BED, THROUGHPUT_IMPACT
+    from campaign.execution.machine import THROUGHPUT_BED, Machine
     from campaign.execution.overview import SETTLE_STEPS_FACTOR
     from campaign.outputs.logstats import run_stats
 
@@ -55,7 +55,7 @@ def run_rows(root: Path) -> list[dict]:
                      "min_steps": prm["min_settle_steps"]}
         else:
             planned_steps = prm["max_steps"]
-            estimate = p["scene"]["impact_particle_steps"] / THROUGHPUT_IMPACT if "scene" in p else float("nan")
+            estimate = Machine().impact_core_seconds(p["scene"]["impact_particle_steps"]) if "scene" in p else float("nan")
             extra = {"v_c": prm.get("v_c")}
         rows.append({"campaign": run.parent.name, "run": run.name, "kind": kind, "atoms": round(atoms),
                      "steps": stats["steps"], "planned_steps": planned_steps,
@@ -67,13 +67,13 @@ def run_rows(root: Path) -> list[dict]:
 
 
 def report(df: pd.DataFrame) -> str:
-    from campaign.execution.machine import THROUGHPUT_BED, THROUGHPUT_IMPACT
+    from campaign.execution.machine import IMPACT_STOP_FRACTION, THROUGHPUT_BED, THROUGHPUT_IMPACT
     from campaign.execution.overview import SETTLE_STEPS_FACTOR
 
     lines = [benchlib.header("What runs cost against what the plan said"), "",
              f"Done runs read: {len(df)}. Plan constants: beds {THROUGHPUT_BED:.2g} particle-steps per core-second and "
-             f"{SETTLE_STEPS_FACTOR:g} x the minimum settling steps (+ the resettling of a bed poured with a lower friction); impacts {THROUGHPUT_IMPACT:.2g} and the step cap "
-             "(cut by the early stop at rest). Medians (min-max).", "",
+             f"{SETTLE_STEPS_FACTOR:g} x the minimum settling steps (+ the resettling of a bed poured with a lower friction); impacts {THROUGHPUT_IMPACT:.2g} over "
+             f"{IMPACT_STOP_FRACTION:g} of the step cap (the early stop at rest). Medians (min-max).", "",
              "| kind | campaign | runs | atoms | throughput (particle-steps / core-s) | steps / planned | core-s / plan's estimate |",
              "|---|---|---|---|---|---|---|"]
 

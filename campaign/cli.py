@@ -109,8 +109,9 @@ def cmd_plan(args) -> int:
                   f"t0_pred {r['predicted_t0'] * 1e3:.0f} ms, "
                   f"{r['particle_steps']:.2e} particle-steps, ~{r['core_seconds']:.0f} core-s")
     total = sum(r["core_seconds"] for r in rows)
-    print(f"  estimated total: {total:.0f} core-seconds ({total / 60:.1f} core-minutes) at "
-          f"{machine.throughput_impact:.2g} particle-steps per core-second")
+    print(f"  estimated total: {total:.0f} core-seconds ({total / 60:.1f} core-minutes): beds at "
+          f"{machine.throughput_bed:.2g} and impacts at {machine.throughput_impact:.2g} particle-steps per core-second, "
+          f"an impact at rest after ~{machine.impact_stop_fraction:.2g} of its cap (bench/results/throughput.md)")
     return 0
 
 

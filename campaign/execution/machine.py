@@ -18,11 +18,15 @@ from pathlib import Path
 
 from ..errors import SetupError
 
-# Particle-steps per core-second, measured on this project's 2-core machines
-# (2026-12-13, hertz/history + cdt rolling friction, 31k grains, 2 ranks):
-# settling a bed 4.8e6, an impact with a mesh impactor 3.6e6.  bench/throughput.py re-measures.
-THROUGHPUT_BED = 4.8e6
-THROUGHPUT_IMPACT = 3.6e6
+# What a run costs, measured by bench/throughput.py on the done runs of this project's 2-core machine
+# (bench/results/throughput.md, 2026-12-17: Fig. 2's campaign with the calibrated beads at draft, 2 jobs on the
+# 2 cores, 19-59k grains): a bed settles at ~2.2e6 particle-steps per core-second and an impact with a mesh
+# impactor runs at ~2.0e6, stopping at rest at a median 0.38 of its step cap (0.32-0.56 over 24 impacts).
+# (The constants before, 4.8e6 and 3.6e6 over the whole cap, from a 31k-grain test of 2026-12-13, put beds
+# at ~0.43x and impacts at ~1.5x what they cost.)
+THROUGHPUT_BED = 2.2e6
+THROUGHPUT_IMPACT = 2.0e6
+IMPACT_STOP_FRACTION = 0.38
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,11 @@ class Machine:
     line_buffer: bool = True  # stdbuf -oL: keeps ERROR text that MPI_Abort would lose on a pipe
     throughput_bed: float = THROUGHPUT_BED
     throughput_impact: float = THROUGHPUT_IMPACT
+    impact_stop_fraction: float = IMPACT_STOP_FRACTION  # of an impact's step cap it runs before it is at rest
+
+    def impact_core_seconds(self, capped_particle_steps: float) -> float:
+        """The expected cost of an impact whose step cap makes ``capped_particle_steps``."""
+        return capped_particle_steps * self.impact_stop_fraction / self.throughput_impact
 
     @classmethod
     def from_env(cls) -> "Machine":

@@ -63,7 +63,7 @@ def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
                      "impactor": imp.case.impactor.id, "v_c": imp.case.v_c, "g_eff": imp.case.g_eff,
                      "seed": imp.case.seed, "bed": imp.params.bed_dir, **sc.to_dict(),
                      "grains": sc.n_grains, "particle_steps": sc.impact_particle_steps,
-                     "core_seconds": sc.impact_particle_steps / machine.throughput_impact})
+                     "core_seconds": machine.impact_core_seconds(sc.impact_particle_steps)})
     return rows, version, note
 
 
