@@ -2,7 +2,7 @@
 """Leads to check, not calibrations: contact sets from the literature, measured on the calibration's own bulk
 tests and on Fig. 2's sphere, beside the calibrated beads.
 
-    .venv/bin/python bench/leads.py [--run] [--jobs 2] [--runs DIR] [--cal-runs DIR]
+    .venv/bin/python bench/leads.py [--run [--leads NAMES]] [--jobs 2] [--runs DIR] [--cal-runs DIR]
 
 A lead is a contact set someone else's DEM of glass beads is reported to use.  Nothing here is fitted:
 each lead's bulk behaviour (repose, poured bed density, critical-state friction, bounce: the tests and
@@ -27,31 +27,39 @@ import benchlib
 
 CAL_SPEC = benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-bulk.toml"
 SEEDS = (11, 12)
-# name -> (contacts, its impact campaign, source)
+# the calibrated beads' own contacts (campaign/core/calibrated/glass-beads-bulk.json's best point)
+CALIBRATED = {"friction": 0.7928974943165966, "rolling_friction": 0.1316796455346335,
+              "restitution": 0.8799255525870797, "pour_friction": 0.21952312143837951}
+# name -> (contacts, its impact campaign, source, the calibration spec whose tests (and rolling model) it runs)
 LEADS = {
     "goldman-dem": ({"friction": 0.1, "rolling_friction": 0.0, "restitution": 0.92},
                     "campaigns/leads/fig2-goldman-dem-contacts.toml",
                     "the Goldman group's DEM of glass beads (Maladen et al. 2011; Ding et al. 2012), as issue 15 "
-                    "recalls it, not checked against the papers: friction 0.1, restitution 0.92, no rolling friction"),
+                    "recalls it, not checked against the papers: friction 0.1, restitution 0.92, no rolling friction",
+                    CAL_SPEC),
+    "epsd2-calibrated-point": (CALIBRATED, "campaigns/leads/fig2-epsd2-calibrated-point.toml",
+                               "the calibrated beads' contacts with LIGGGHTS' epsd2 rolling model instead of cdt: "
+                               "does the model alone move the repose and the depth apart?",
+                               benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-epsd2.toml"),
 }
 
 
 def lead_point(spec, contacts: dict) -> list[float]:
     """The point in [0, 1]^n of the calibration's free parameters that is this contact set, poured plainly
-    (pour friction = its own friction)."""
-    want = {**contacts, "pour_friction": contacts["friction"]}
+    (pour friction = its own friction) unless it names its pour friction."""
+    want = {"pour_friction": contacts["friction"], **contacts}
     return [(want[k] - lo) / (hi - lo) for k, lo, hi in spec.free]
 
 
-def bulk_rows(cal_root: Path, jobs: int, run: bool) -> list[dict]:
+def bulk_rows(cal_root: Path, jobs: int, run: set[str]) -> list[dict]:
     from campaign.core import catalog
     from campaign.science.calibration import evaluate, load_calibration_spec
 
-    spec = load_calibration_spec(CAL_SPEC)
     rows = []
     committed = benchlib.RESULTS / "leads.csv"
-    for name, (contacts, _, source) in LEADS.items():
-        if not run:  # reading never runs a test: the committed rows of the lead's bulk tests stand
+    for name, (contacts, _, source, cal_spec) in LEADS.items():
+        spec = load_calibration_spec(cal_spec)
+        if name not in run:  # reading never runs a test: the committed rows of the lead's bulk tests stand
             if committed.exists():
                 old = pd.read_csv(committed)
                 cols = ["set", "kind", "quantity", "value", "sd", "n", "target", "tolerance", "source"]
@@ -82,23 +90,24 @@ def fig2_fit(df: pd.DataFrame) -> dict:
             "intercept_se": float(np.sqrt(cov[1, 1])), "speeds": ",".join(f"{v:g}" for v in sorted(x))}
 
 
-def impact_rows(root: Path, jobs: int, run: bool) -> list[dict]:
+def impact_rows(root: Path, jobs: int, run: set[str]) -> list[dict]:
     import campaign
     from campaign.core import catalog
     from campaign.core.spec import load_spec
     from campaign.science.scorecard import paper_specs
 
     rows = []
-    sets = [(name, load_spec(benchlib.ROOT / path)) for name, (_, path, _) in LEADS.items()]
+    sets = [(name, load_spec(benchlib.ROOT / lead[1])) for name, lead in LEADS.items()]
     cal = paper_specs("draft", material=catalog.MATERIALS["glass-beads-bulk"], only=("fig2-bronze-depth",))[0]
-    speeds = sorted({v for _, s in sets for v in s.v_c})
     for name, spec in sets:
-        if run:
+        if name in run:
             campaign.Campaign(spec, root).run(jobs=jobs)
     for name, spec in [*sets, ("glass-beads-bulk", cal)]:
         df = campaign.results(spec, root)
         if df.empty:
             continue
+        # the speeds of each lead's own campaign; the calibrated beads' at every speed a lead has
+        speeds = sorted(spec.v_c) if name in LEADS else sorted({v for _, s in sets for v in s.v_c})
         fit = fig2_fit(df[df["v_c"].isin(speeds)])
         for _, r in df[df["v_c"].isin(speeds)].iterrows():
             rows.append({"set": name, "kind": "fig2", "quantity": f"d at {r['v_c']:g} m/s", "value": r["d"],
@@ -113,8 +122,9 @@ def impact_rows(root: Path, jobs: int, run: bool) -> list[dict]:
 
 def report(df: pd.DataFrame) -> str:
     lines = [benchlib.header("Leads to check: literature contact sets on the bulk tests and Fig. 2"), ""]
-    for name, (contacts, path, source) in LEADS.items():
-        lines.append(f"- **{name}**: {source}; its impacts `{path}`.")
+    for name, (contacts, path, source, cal_spec) in LEADS.items():
+        lines.append(f"- **{name}**: {source}; its bulk tests those of `{cal_spec.relative_to(benchlib.ROOT)}`, its "
+                     f"impacts `{path}`.")
     lines += ["- **glass-beads-bulk**: the calibrated beads (friction 0.793, rolling 0.132, restitution 0.880, pour "
               "friction 0.220), their Fig. 2 campaign of the scorecard (draft, seed 2).", "",
               "Bulk: mean (sd) over fresh seeds; Fig. 2: draft, seed 2, d of each run (flagged runs marked and left out "
@@ -147,13 +157,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="store_true", help="run what is missing (bulk tests and impacts), then report; "
                     "without it the bulk rows are the committed ones")
+    ap.add_argument("--leads", default=",".join(LEADS), help="with --run: only these leads (comma-separated: "
+                    + ", ".join(LEADS) + "); the others' committed bulk rows stand")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--runs", default=None, help="runs folder of the impacts (default $CAMPAIGN_RUNS, else runs/)")
     ap.add_argument("--cal-runs", default=None, help="runs folder of the bulk tests (default: the same)")
     args = ap.parse_args()
     root = benchlib.runs_root(args.runs)
     cal_root = Path(args.cal_runs).resolve() if args.cal_runs else root
-    df = pd.DataFrame(bulk_rows(cal_root, args.jobs, args.run) + impact_rows(root, args.jobs, args.run))
+    run = {n for n in args.leads.split(",") if n} if args.run else set()
+    unknown = run - set(LEADS)
+    if unknown:
+        ap.error(f"--leads {','.join(sorted(unknown))}: allowed: {', '.join(LEADS)}")
+    df = pd.DataFrame(bulk_rows(cal_root, args.jobs, run) + impact_rows(root, args.jobs, run))
     return benchlib.write_results("leads", df, report)
 
 
