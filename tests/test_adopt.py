@@ -6,6 +6,11 @@ import shutil
 from pathlib import Path
 
 from conftest import REPO, campaign_cli, needs_liggghts
+from campaign.core.plan import make_plan
+from campaign.core.spec import load_spec
+from campaign.execution.adopt import adopt
+from campaign.execution.machine import Machine
+from campaign.execution.runner import tasks_for
 
 
 def _spec(tmp_path: Path) -> Path:
@@ -36,6 +41,11 @@ def test_runs_whose_decks_render_the_same_are_adopted_and_others_are_not(tmp_pat
         fh.write("{# a note that renders nothing #}\n")
     env = {"CAMPAIGN_TEMPLATES": str(user)}
     assert "2 pending" in campaign_cli("status", spec, env=env, check=True).stdout  # renamed: not done under them
+    # an earlier run under them that was stopped before it started anything left the new folders prepared
+    monkeypatch.setenv("CAMPAIGN_TEMPLATES", str(user))
+    version = Machine.from_env().version()
+    beds, impacts = tasks_for(make_plan(load_spec(spec), version), cdir, version, prepare=True)
+    assert len(_runs(cdir)) == 4
     out = campaign_cli("run", spec, env=env, check=True).stdout
     assert out.count("adopted ") == 2 and "nothing to do" in out
     after = _runs(cdir)
@@ -61,14 +71,6 @@ def test_runs_whose_decks_render_the_same_are_adopted_and_others_are_not(tmp_pat
     # them anew; asked here in-process, without running them)
     with open(user / "contacts.j2", "a") as fh:
         fh.write("# a rendered line\n")
-    monkeypatch.setenv("CAMPAIGN_TEMPLATES", str(user))
-    from campaign.core.plan import make_plan
-    from campaign.core.spec import load_spec
-    from campaign.execution.adopt import adopt
-    from campaign.execution.machine import Machine
-    from campaign.execution.runner import tasks_for
-
-    version = Machine.from_env().version()
     beds, impacts = tasks_for(make_plan(load_spec(spec), version), cdir, version, prepare=False)
     assert not {t.name for t in beds + impacts} & after  # renamed again
     assert adopt(beds, impacts, cdir, version, log=lambda m: None) == [] and _runs(cdir) == after

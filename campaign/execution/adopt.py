@@ -18,6 +18,7 @@ says ``adopted`` from which name and template digest, when.  Beds first, then th
 from __future__ import annotations
 
 import os
+import shutil
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -26,7 +27,8 @@ from ..core.identity import Namer, canonical_json, parse_run_name
 from . import integrity
 from .kinds import kind_of, render
 from ..errors import ReadError
-from .store import atomic_write, load_params, read_json, read_status, write_json, write_status
+from .store import (atomic_write, effective_state, load_params, read_json, read_status, verified_state, write_json,
+                    write_status)
 
 
 @dataclass(frozen=True)
@@ -71,7 +73,7 @@ def _candidates(cdir: Path, owned: set[str], version: str) -> dict[str, list[tup
         return out
     for d in sorted(cdir.iterdir()):
         parsed = parse_run_name(d.name) if d.is_dir() else None
-        if not parsed or d.name in owned or (read_status(d) or {}).get("state") != "done":
+        if not parsed or d.name in owned or verified_state(d)[0] != "done":  # a damaged run is healed, not adopted
             continue
         try:
             meta = read_json(d / "params.json")
@@ -84,6 +86,8 @@ def _candidates(cdir: Path, owned: set[str], version: str) -> dict[str, list[tup
 
 def _move(old_dir: Path, task, meta: dict, files: dict[str, str], new_bed: str | None, version: str) -> None:
     new_dir = task.run_dir
+    if new_dir.exists():  # pending: prepared, never started
+        shutil.rmtree(new_dir)
     os.rename(old_dir, new_dir)
     for name, text in files.items():
         if (new_dir / name).read_text() != text:
@@ -115,8 +119,8 @@ def adopt(beds: list, impacts: list, cdir: Path, version: str, log=print) -> lis
     bed_map: dict[str, str] = {}
     for tasks in (beds, impacts):
         for task in tasks:
-            if task.run_dir.exists():
-                continue
+            if task.run_dir.exists() and effective_state(task.run_dir) != "pending":
+                continue  # (a pending folder holds only its params.json: an adopted run takes its place)
             want = task.params.to_dict()
             kind = task.params.kind
             for i, (old_dir, meta) in enumerate(pool.get(kind, ())):
