@@ -569,7 +569,50 @@ def fmt(q: str, v: float) -> str:
     return f"{v:.3g} m/s^2"
 
 
-def report(df: pd.DataFrame, path_md: Path, path_png: Path) -> str:
+def point_cost(spec) -> tuple[float, int]:
+    """(core-hours, largest bed's grains) of a study point by ``campaign plan``'s cost model."""
+    from campaign.core.plan import make_plan
+    from campaign.execution.machine import Machine
+    from campaign.execution.overview import bed_particle_steps
+
+    m = Machine()
+    plan = make_plan(spec, "any")
+    core_s = sum(bed_particle_steps(b.params) for b in plan.beds) / m.throughput_bed \
+        + sum(m.impact_core_seconds(i.scene.impact_particle_steps) for i in plan.impacts)
+    return core_s / 3600, max(b.params.n_grains_estimate for b in plan.beds)
+
+
+def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
+    """The study's points that no row measures yet, with what each would cost here (the plan's estimate) and
+    the command that runs it: what `covers every axis` still lacks, said rather than left out."""
+    from campaign.core.spec import parse_spec
+
+    have = {(r.study, r.subject, str(r.value)) for r in summ[["study", "subject", "value"]].itertuples()}
+    rows, seen, total = [], set(), 0.0
+    for ax, subject, value, data in points(list(ORDER), list(SUBJECTS), grain_wall):
+        if (ax.name, subject, str(value)) in have:
+            continue
+        spec = parse_spec(data, source="bench/convergence.py")
+        key = tuple(sorted(benchlib.planned_case_keys(spec).values()))
+        shared = key in seen  # the base point of several axes: one set of runs
+        seen.add(key)
+        core_h, grains = point_cost(spec)
+        total += 0.0 if shared else core_h
+        late = " (a late point)" if value in ax.late else ""
+        rows.append(f"| {subject} | {ax.name} | {value}{late} | {len(spec.seeds)} | {grains:,} | "
+                    + ("(the same runs as above)" if shared else f"{core_h:.1f}") + " |")
+    if not rows:
+        return []
+    return ["## Not measured yet\n",
+            "Points of the study no row measures (their cost by `campaign plan`'s cost model on this machine, all seeds; "
+            "run a subject's axis with `.venv/bin/python bench/convergence.py --run --subject S --study AXIS "
+            "[--values V]`, or write a point for a cluster with `--write-spec AXIS=VALUE`):\n",
+            "| subject | axis | value | seeds | grains (largest bed) | core-hours |", "|---|---|---|---|---|---|",
+            *rows, f"\nIn all {total:.0f} core-hours by the plan, ~{total / 2:.0f} hours on this machine's 2 cores (the "
+            "grain sizes beyond 6 and the late moduli are cluster points).\n"]
+
+
+def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | None = 4.5) -> str:
     summ = summarise(df)
     lines = [benchlib.header("Convergence, one reduction at a time"),
              "Each axis varied alone from the draft scene (R/d 4.5, wall 3 R, bottom 2 R, dt 0.25 T_min, "
@@ -621,6 +664,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path) -> str:
             flags = "; ".join(f"{v}: {','.join(sorted(set(','.join(s[s.value == v]['flags']).split(',')) - {''})) or 'none'}"
                               for v in vals)
             lines.append(f"\nCost per case (impact + its share of the bed): {cost}.\nFlags: {flags}.\n")
+    lines += missing_md(summ, grain_wall)
     b = budget(summ)
     lines += budget_md(b)
     b.to_csv(path_md.with_name("convergence_budget.csv"), index=False)
@@ -708,7 +752,7 @@ def main() -> int:
         return 1
     benchlib.RESULTS.mkdir(parents=True, exist_ok=True)
     df.to_csv(benchlib.RESULTS / "convergence.csv", index=False)
-    print(report(df, benchlib.RESULTS / "convergence.md", benchlib.RESULTS / "convergence.png"))
+    print(report(df, benchlib.RESULTS / "convergence.md", benchlib.RESULTS / "convergence.png", args.grain_wall))
     return 0
 
 
