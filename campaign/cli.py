@@ -49,10 +49,11 @@ def cmd_catalog(args) -> int:
         }, indent=1))
         return 0
     print("Materials (Table I; DEM grains are spheres)")
-    print(f"  {'id':16s} {'size mm':>12s} {'bulk kg/m3':>10s} {'repose':>6s} {'rho_p':>7s} {'E_dem Pa':>9s} {'e':>4s} {'mu':>4s} {'mu_r':>5s}")
+    print(f"  {'id':16s} {'size mm':>12s} {'bulk kg/m3':>10s} {'repose':>6s} {'rho_p':>7s} {'E_dem Pa':>9s} {'e':>4s} {'mu':>4s} {'mu_r':>5s} rolling")
     for m in catalog.MATERIALS.values():
         print(f"  {m.id:16s} {m.d_min * 1e3:5.3g}-{m.d_max * 1e3:<6.3g} {m.bulk_density:10.0f} {m.repose_deg:5.0f}d "
-              f"{m.particle_density:7.0f} {m.youngs_modulus:9.2g} {m.restitution:4.2f} {m.friction:4.2f} {m.rolling_friction:5.2f}")
+              f"{m.particle_density:7.0f} {m.youngs_modulus:9.2g} {m.restitution:4.2f} {m.friction:4.2f} {m.rolling_friction:5.2f} "
+              f"{m.rolling_model}")
     print("\nImpactors (Table II and the text)")
     print(f"  {'id':26s} {'shape':6s} {'R cm':>6s} {'m g':>8s} {'rho_s g/cm3':>11s}  material")
     for i in catalog.IMPACTORS.values():
