@@ -631,7 +631,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
             s = summ[(summ.study == name) & (summ.subject == subject)]
             if s.empty:
                 continue
-            vals = list(dict.fromkeys(s["value"]))
+            vals = list(dict.fromkeys(by_fineness(ax, s)["value"]))  # coarsest first, whatever the rows' order
             lines.append(f"**{subject}** ({SUBJECTS[subject]['impactor']})\n")
             head = "| v_c | quantity | " + " | ".join(f"{v} {ax.unit if v != REAL else ''}".strip() for v in vals) \
                    + " | change | total | verdict |"
