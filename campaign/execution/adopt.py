@@ -38,14 +38,9 @@ class Adoption:
     kind: str
 
 
-def _same_params(a: dict, b: dict, bed_map: dict[str, str]) -> bool:
-    """Equal parameters, an impact's ``bed_dir`` compared through the beds' adoptions."""
-    if "bed_dir" in a or "bed_dir" in b:
-        if bed_map.get(a.get("bed_dir"), a.get("bed_dir")) != b.get("bed_dir"):
-            return False
-        a = {k: v for k, v in a.items() if k != "bed_dir"}
-        b = {k: v for k, v in b.items() if k != "bed_dir"}
-    return canonical_json(a) == canonical_json(b)
+def _key(kind: str, params: dict) -> str:
+    """What a run is but for its bed's folder name (which names the bed, compared through the adoptions)."""
+    return kind + canonical_json({k: v for k, v in params.items() if k != "bed_dir"})
 
 
 def _renders_as_it_ran(old_dir: Path, params, old_bed: str | None, new_bed: str | None) -> dict[str, str] | None:
@@ -67,7 +62,7 @@ def _renders_as_it_ran(old_dir: Path, params, old_bed: str | None, new_bed: str 
 
 
 def _candidates(cdir: Path, owned: set[str], version: str) -> dict[str, list[tuple[Path, dict]]]:
-    """Done orphan folders of the campaign by kind, with their params.json."""
+    """Done orphan folders of the campaign with their params.json, by ``_key`` (one pass over the folder)."""
     out: dict[str, list[tuple[Path, dict]]] = {}
     if not cdir.is_dir():
         return out
@@ -80,7 +75,7 @@ def _candidates(cdir: Path, owned: set[str], version: str) -> dict[str, list[tup
         except ReadError:
             continue
         if isinstance(meta, dict) and isinstance(meta.get("params"), dict) and meta.get("liggghts_version") == version:
-            out.setdefault(meta.get("kind", parsed[0]), []).append((d, meta))
+            out.setdefault(_key(meta.get("kind", parsed[0]), meta["params"]), []).append((d, meta))
     return out
 
 
@@ -123,11 +118,12 @@ def adopt(beds: list, impacts: list, cdir: Path, version: str, log=print) -> lis
                 continue  # (a pending folder holds only its params.json: an adopted run takes its place)
             want = task.params.to_dict()
             kind = task.params.kind
-            for i, (old_dir, meta) in enumerate(pool.get(kind, ())):
-                if not _same_params(meta["params"], want, bed_map):
-                    continue
+            same = pool.get(_key(kind, want), [])
+            for i, (old_dir, meta) in enumerate(same):
                 old_bed = meta["params"].get("bed_dir")
                 new_bed = want.get("bed_dir")
+                if bed_map.get(old_bed, old_bed) != new_bed:
+                    continue
                 try:
                     params = load_params(old_dir)
                 except (ReadError, KeyError, TypeError):
@@ -136,7 +132,7 @@ def adopt(beds: list, impacts: list, cdir: Path, version: str, log=print) -> lis
                 if files is None:
                     continue
                 _move(old_dir, task, meta, files, new_bed, version)
-                pool[kind].pop(i)
+                same.pop(i)
                 if kind == "bed":
                     bed_map[old_dir.name] = task.name
                 done.append(Adoption(old_dir.name, task.name, kind))
