@@ -255,11 +255,11 @@ def cmd_scorecard(args) -> int:
             raise SpecError(f"--scene {key}", value, "a number") from None
     material = _entry("--material", args.material, catalog.MATERIALS, _inline_material, None) if args.material else None
     only = tuple(c for c in (args.campaigns or "").split(",") if c)
-    specs = paper_specs(args.level, scene, material, only=only)
     cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
-    if args.write_specs:
+    if args.write_specs:  # the campaigns as files; nothing is parsed twice or run
         return _write_scorecard_specs(Path(args.write_specs), spec_files(paper_spec_data(args.level, scene, material,
                                                                                         only=only), cmd))
+    specs = paper_specs(args.level, scene, material, only=only)
     root = find_runs_root(specs[0].source, args.runs)
     if args.run:
         from .execution.machine import Machine
