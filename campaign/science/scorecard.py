@@ -48,8 +48,6 @@ def paper_spec_data(level: str | None = None, scene: dict | None = None, materia
     them, optionally at another level, scene or catalogue material, renamed (another folder) when changed.
     The one place where a scorecard's campaign is defined: ``paper_specs`` parses these and ``spec_files``
     writes them for a cluster, so both plan the same runs."""
-    import copy
-
     from ..core.plan import spec_fidelity
     from ..core.spec import FIDELITY, SpecError, parse_spec, scene_overrides, tomllib
 
@@ -69,8 +67,7 @@ def paper_spec_data(level: str | None = None, scene: dict | None = None, materia
         if only and path.stem not in only:
             continue
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-        if level or extra or material is not None:
-            data = copy.deepcopy(data)
+        if level or extra or material is not None:  # (data is this loop's own, freshly read)
             if level:
                 data["fidelity"] = level
             if extra:
