@@ -199,9 +199,10 @@ def missing_seeds(ax, subject: str, value, spec, root: Path) -> list[int]:
 
 
 def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool = False,
-        values: set | None = None) -> None:
+        values: set | None = None, seeds: set | None = None) -> None:
     """Axis by axis (subject by subject), every point of an axis in one run of the executor; ``values``
-    (numbers, or REAL) keeps only those points of the axes."""
+    (numbers, or REAL) keeps only those points of the axes, ``seeds`` only those of a point's seeds (the
+    rest for a later session: the report counts each point's seeds)."""
     from campaign.core.spec import parse_spec
     from campaign.execution.machine import Machine
     from campaign.execution.runner import run_plan
@@ -215,6 +216,8 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
         late = value in ax.late
         spec = parse_spec(data, source="bench/convergence.py")
         missing = spec.seeds if rerun else missing_seeds(ax, subject, value, spec, root)
+        if seeds is not None:
+            missing = [m for m in missing if m in seeds]
         if not missing:
             print(f"[{ax.name} {subject}] {value}: measured already", flush=True)
             continue
@@ -587,26 +590,31 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
     the command that runs it: what `covers every axis` still lacks, said rather than left out."""
     from campaign.core.spec import parse_spec
 
-    have = {(r.study, r.subject, str(r.value)) for r in summ[["study", "subject", "value"]].itertuples()}
+    # seeds measured at a point: the fewest over its speeds (a point measured at every seed is left out)
+    have = summ.groupby(["study", "subject", summ["value"].astype(str)])["n"].min().to_dict() if len(summ) else {}
     rows, seen, total = [], set(), 0.0
     for ax, subject, value, data in points(list(ORDER), list(SUBJECTS), grain_wall):
-        if (ax.name, subject, str(value)) in have:
+        n_have = int(have.get((ax.name, subject, str(value)), 0))
+        if n_have >= len(ax.seeds):
             continue
         spec = parse_spec(data, source="bench/convergence.py")
         key = tuple(sorted(benchlib.planned_case_keys(spec).values()))
         shared = key in seen  # the base point of several axes: one set of runs
         seen.add(key)
         core_h, grains = point_cost(spec)
+        core_h *= (len(spec.seeds) - n_have) / len(spec.seeds)
         total += 0.0 if shared else core_h
         late = " (a late point)" if value in ax.late else ""
-        rows.append(f"| {subject} | {ax.name} | {value}{late} | {len(spec.seeds)} | {grains:,} | "
+        seeds = f"{len(spec.seeds)} ({n_have} measured)" if n_have else f"{len(spec.seeds)}"
+        rows.append(f"| {subject} | {ax.name} | {value}{late} | {seeds} | {grains:,} | "
                     + ("(the same runs as above)" if shared else f"{core_h:.1f}") + " |")
     if not rows:
         return []
     return ["## Not measured yet\n",
-            "Points of the study no row measures (their cost by `campaign plan`'s cost model on this machine, all seeds; "
+            "Points of the study no row measures, or not at all its seeds (the cost of what is missing by `campaign "
+            "plan`'s cost model on this machine; "
             "run a subject's axis with `.venv/bin/python bench/convergence.py --run --subject S --study AXIS "
-            "[--values V]`, or write a point for a cluster with `--write-spec AXIS=VALUE`):\n",
+            "[--values V] [--seeds 1,2]`, or write a point for a cluster with `--write-spec AXIS=VALUE`):\n",
             "| subject | axis | value | seeds | grains (largest bed) | core-hours |", "|---|---|---|---|---|---|",
             *rows, f"\nIn all {total:.0f} core-hours by the plan, ~{total / 2:.0f} hours on this machine's 2 cores (the "
             "grain sizes beyond 6 and the late moduli are cluster points).\n"]
@@ -723,6 +731,8 @@ def main() -> int:
                     "left as they are (a point too large for this machine goes to bench/specs/)")
     ap.add_argument("--write-spec", default=None, metavar="AXIS=VALUE",
                     help="write bench/specs/convergence-AXIS-VALUE.toml (one point, for a cluster) and stop")
+    ap.add_argument("--seeds", default=None, help="with --run: only these of each point's seeds (e.g. 1,2 now and 3 "
+                    "in a later session); the report gives each point's n")
     args = ap.parse_args()
     if args.write_spec:
         axis, _, value = args.write_spec.partition("=")
@@ -745,7 +755,11 @@ def main() -> int:
             values = {v if v == REAL else float(v) for v in args.values.split(",")} if args.values else None
         except ValueError:
             ap.error(f"--values {args.values}: numbers or '{REAL}', comma-separated")
-        run(studies, subjects, root, args.jobs, args.grain_wall, rerun=args.rerun, values=values)
+        try:
+            seeds = {int(s) for s in args.seeds.split(",")} if args.seeds else None
+        except ValueError:
+            ap.error(f"--seeds {args.seeds}: whole numbers, comma-separated (a point's seeds are 1, 2, 3)")
+        run(studies, subjects, root, args.jobs, args.grain_wall, rerun=args.rerun, values=values, seeds=seeds)
     df = collect(list(ORDER), list(SUBJECTS), root, args.grain_wall)
     if df.empty:
         print("nothing finished yet")
