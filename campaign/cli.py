@@ -238,7 +238,8 @@ def cmd_scorecard(args) -> int:
     from .core import catalog
     from .core.spec import _entry, _inline_material
     from .execution.runner import find_runs_root
-    from .science.scorecard import markdown, paper_spec_data, paper_specs, read_csv, scorecard, spec_files
+    from .science.scorecard import (campaigns_to_score, markdown, paper_spec_data, paper_specs, read_csv, scorecard,
+                                    spec_files)
 
     if args.update and not args.out:
         from .errors import SpecError
@@ -281,7 +282,7 @@ def cmd_scorecard(args) -> int:
     note = (f"Scorecard: the paper's numbers and claims beside the DEM's. Made by `{cmd}`; {part}." if not args.update
             else "Scorecard: the paper's numbers and claims beside the DEM's, grown campaign by campaign with "
                  f"`campaign scorecard --update` (each row's command, commit and date below); this part: {part}.")
-    text = markdown(df, note)
+    text = markdown(df, note, _left_to_run(campaigns_to_score(df), args.level, scene, material, root))
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -290,6 +291,23 @@ def cmd_scorecard(args) -> int:
         print(f"wrote {out.with_suffix('.md')} and {out.with_suffix('.csv')}")
     print(text)
     return 0
+
+
+def _left_to_run(names: list[str], level, scene: dict, material, root: Path) -> dict[str, str]:
+    """{paper campaign: "~N core-hours left"} by the plan's estimate over its runs not done under ``root``."""
+    from .core.spec import parse_spec
+    from .execution.machine import Machine
+    from .execution.overview import plan_rows
+    from .science.scorecard import PAPER_DIR, paper_spec_data
+
+    if not names:
+        return {}
+    machine, out = Machine.from_env(), {}
+    for name, data in paper_spec_data(level, scene, material, only=tuple(names)).items():
+        rows, _, _ = plan_rows(parse_spec(data, source=str(PAPER_DIR / f"{name}.toml")), root, machine)
+        left = [r for r in rows if r["state"] != "done"]
+        out[name] = f"{len(left)} of {len(rows)} runs left, ~{sum(r['core_seconds'] for r in left) / 3600:.1f} core-hours"
+    return out
 
 
 def _write_scorecard_specs(folder: Path, files: dict[str, str]) -> int:

@@ -308,6 +308,13 @@ def test_a_scorecard_grown_by_parts_replaces_only_the_rows_of_the_campaigns_scor
     assert "fig2_slope" not in missing and "disk_Fz" in missing and len(missing) == len(PAPER) - 3
     assert f"**not scored yet** ({len(missing)} of the paper's {len(PAPER)} numbers" in text
     assert "| `t0_vs_g_k` (Fig. 8(c)" in text and "steel-geff-series |" in text
+    # what each waits for is priced where the caller says (the CLI: by campaign plan over the runs not done)
+    from campaign.science.scorecard import campaigns_to_score
+
+    waiting = campaigns_to_score(got)
+    assert "steel-geff-series" in waiting and "fig5-container-28cm" not in waiting  # its ratio is scored
+    priced = markdown(got, "note", {"steel-geff-series": "13 of 13 runs left, ~8.8 core-hours"})
+    assert "steel-geff-series (13 of 13 runs left, ~8.8 core-hours) |" in priced and "--write-specs DIR" in priced
     # a scorecard read back from its CSV prints as it was scored (numbers and claims' text in one column)
     import tempfile
 

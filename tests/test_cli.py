@@ -184,6 +184,11 @@ def test_progress_while_running_and_a_status_page_a_browser_shows(tiny_spec, tmp
 def test_scorecard_of_some_campaigns_reads_only_those_and_names_the_allowed_ones(tmp_path):
     p = campaign_cli("scorecard", "--campaigns", "fig2-bronze-depth", "--runs", tmp_path / "runs", check=True)
     assert "paper-fig2: no finished runs" in p.stdout and "paper-fig6-disk" not in p.stdout
+    # what is not scored is priced: the campaign's runs not done, by the plan
+    import re
+
+    left = re.search(r"fig2-bronze-depth \((\d+) of (\d+) runs left, ~([\d.]+) core-hours\)", p.stdout)
+    assert left and left[1] == left[2] and float(left[3]) > 0
     bad = campaign_cli("scorecard", "--campaigns", "fig2", "--runs", tmp_path / "runs")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert "--campaigns = 'fig2'" in bad.stderr and "fig2-bronze-depth" in bad.stderr

@@ -295,7 +295,7 @@ def provenance_lines(df: pd.DataFrame) -> list[str]:
     return out
 
 
-def markdown(df: pd.DataFrame, title_note: str = "") -> str:
+def markdown(df: pd.DataFrame, title_note: str = "", costs: dict[str, str] | None = None) -> str:
     """The scorecard as markdown: targets first and apart, then the held-out rest; a summary of each."""
     def fmt(v, e=math.nan):
         if isinstance(v, str):
@@ -330,12 +330,23 @@ def markdown(df: pd.DataFrame, title_note: str = "") -> str:
                          f"{mark} | {r['campaign']} |")
     missing = not_scored(df)
     if missing:
+        costs = costs or {}
         lines += [f"\n**not scored yet** ({len(missing)} of the paper's {len(PAPER)} numbers: their campaigns have not "
-                  "run at this scorecard's level and material)\n", "| number | paper | campaign(s) that score it |",
-                  "|---|---|---|"]
-        lines += [f"| `{k}` ({PAPER[k].source}) | {PAPER[k].value:g} {PAPER[k].unit} | {', '.join(SCORED_BY[k])} |"
+                  "run at this scorecard's level and material"
+                  + ("; what is left of each to run, by `campaign plan`'s estimate" if costs else "") + ")\n",
+                  "| number | paper | campaign(s) that score it |", "|---|---|---|"]
+        lines += [f"| `{k}` ({PAPER[k].source}) | {PAPER[k].value:g} {PAPER[k].unit} | "
+                  + ", ".join(c + (f" ({costs[c]})" if c in costs else "") for c in SCORED_BY[k]) + " |"
                   for k in missing]
+        if costs:
+            lines.append("\nA campaign too large for this machine: the same `campaign scorecard` with `--write-specs DIR` "
+                         "writes it for `campaign submit` on a cluster; this command with `--runs` at its runs scores it.")
     return "\n".join(lines) + "\n"
+
+
+def campaigns_to_score(df: pd.DataFrame) -> list[str]:
+    """The paper campaigns (names of campaigns/paper) that the numbers not scored yet wait for."""
+    return sorted({c for k in not_scored(df) for c in SCORED_BY[k]})
 
 
 def not_scored(df: pd.DataFrame) -> list[str]:
