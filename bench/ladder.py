@@ -142,8 +142,9 @@ def errors(df: pd.DataFrame) -> pd.DataFrame:
     agg = df.groupby(["level", "v_c"]).agg(
         **{f"{q}_mean": (q, "mean") for q in QUANTITIES}, **{f"{q}_se": (q, lambda x: x.std(ddof=1) / math.sqrt(len(x))
                                                                          if len(x) > 1 else math.nan) for q in QUANTITIES},
-        n=("run", "count"), core_s=("core_s", "median"), grains=("n_grains", "median"),
-        flags=("flags", lambda x: ",".join(sorted({f for v in x for f in str(v).split(",") if f})))).reset_index()
+        n=("d", "count"), core_s=("core_s", "median"), grains=("n_grains", "median"),  # n: measured runs
+        flags=("flags", lambda x: ",".join(sorted({f for v in x if isinstance(v, str) for f in v.split(",") if f})))
+    ).reset_index()
     ref = agg[agg.level == "reference"].set_index("v_c")
     for q in QUANTITIES:
         agg[f"err_{q}"] = [r[f"{q}_mean"] / ref.loc[r.v_c, f"{q}_mean"] - 1 if r.v_c in ref.index else math.nan
@@ -229,6 +230,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: di
     ``rows``: the per-run rows (their provenance is listed)."""
     lines = [benchlib.header("Speed against error: the fidelity ladder against the converged reference"),
              benchlib.rows_made_by(rows if rows is not None else pd.DataFrame()),
+             *_row_notes(rows),
              f"Cases: {IMPACTOR} into glass beads at {', '.join(f'{v:g}' for v in sorted(set(agg.v_c)))} m/s, "
              f"{int(agg.n.max())} replicate bed(s) each. Reference: the draft scene with {convergence.REFERENCE} (converged "
              "along each axis but the grain size, bench/results/convergence.md). Errors: level mean over seeds "
@@ -320,6 +322,14 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: di
 
 
 # ------------------------------------------------------------------ the naive deck
+
+def _row_notes(rows) -> list[str]:
+    """What a row kept from a record (not collected from runs on disk) says of itself, once per level."""
+    if rows is None or "note" not in rows.columns:
+        return []
+    noted = rows[rows["note"].notna() & (rows["note"].astype(str) != "")]
+    return [f"Rows of `{lv}`: {note}.\n" for (lv, note), _ in noted.groupby(["level", "note"], sort=False)]
+
 
 def naive_params(version: str):
     """The reference's grains in the real, full PVC bucket, a fixed conservative step, no early stop."""
