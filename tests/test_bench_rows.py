@@ -82,3 +82,23 @@ def test_the_cluster_specs_of_the_study_plan_the_study_s_own_runs():
     data = {"name": "x", "ok": True, "bed": {"a": 1e12, "b": "q\"s", "material": {"id": "m", "friction": 0.1}},
             "sweep": {"v": [1.0, 2]}, "run": {"output": {"every": 3}}}
     assert tomllib.loads(spec_toml(data, "h\n\nmore")) == data
+
+
+def test_a_point_short_of_its_seeds_is_listed_as_not_measured_and_priced_for_the_seeds_it_lacks():
+    import convergence
+
+    ax = convergence.AXES["settle"]  # three seeds
+    summ = pd.DataFrame([{"study": "settle", "subject": "sphere", "value": "1e-05", "v_c": v, "n": n}
+                         for v, n in ((1.0, 2), (3.0, 2), (5.0, 3))]
+                        + [{"study": "settle", "subject": "sphere", "value": "1e-06", "v_c": v, "n": 3}
+                           for v in (1.0, 3.0, 5.0)])
+    text = "\n".join(convergence.missing_md(summ, 4.5))
+    assert "| sphere | settle | 1e-05 | 3 (2 measured) |" in text  # the fewest seeds over its speeds
+    assert "| sphere | settle | 1e-06 |" not in text  # every seed measured
+    unmeasured = "\n".join(convergence.missing_md(summ[summ.value != "1e-05"], 4.5))
+
+    def cost(md):
+        return float(next(r for r in md.splitlines() if r.startswith("| sphere | settle | 1e-05 |")).split("|")[-2])
+
+    assert "| sphere | settle | 1e-05 | 3 |" in unmeasured
+    assert len(ax.seeds) == 3 and abs(cost(text) - cost(unmeasured) / 3) <= 0.05 + 1e-9  # the one seed it lacks
