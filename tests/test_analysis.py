@@ -349,3 +349,23 @@ def test_a_calibrated_materials_targets_are_scored_apart_on_its_fresh_seeds():
     assert all(r["role"] == "target" for r in rows.values())
     assert abs(rows["calibration:repose"]["error"] - 0.5 / 3**0.5) < 1e-12
     assert calibration_rows(catalog.MATERIALS["glass-beads"]) == []  # not calibrated: nothing to set apart
+
+
+def test_a_grown_scorecard_keeps_the_rows_of_a_campaign_whose_runs_are_gone_and_rescores_none_of_it(tmp_path):
+    import pandas as pd
+
+    from campaign.science.scorecard import NO_RUNS, _row, paper_specs, scorecard
+
+    old = pd.DataFrame([_row("Fig. 6", "alpha", "disk_alpha", 0.03, 0.001, "paper-fig6-disk--draft"),
+                        _row("Fig. 2", "slope", "fig2_slope", 0.010, 0.001, "paper-fig2--draft")]).assign(
+        command="campaign scorecard --campaigns fig6-disk", commit="aaaa", date="2026-12-15")
+    specs = paper_specs("draft", only=("fig6-disk", "fig5-container-28cm"))  # no run of either on disk
+    got = scorecard(specs, tmp_path / "runs", provenance={"command": "c", "commit": "bbbb", "date": "2026-12-17"},
+                    previous=old)
+    kept = got[got.key == "disk_alpha"]
+    assert len(kept) == 1 and kept.iloc[0]["commit"] == "aaaa" and kept.iloc[0]["dem"] == 0.03  # its record stands
+    assert not got["quantity"].eq(f"paper-fig6-disk{NO_RUNS}").any()
+    # a campaign with no record says it has no runs; the rows of campaigns not read stay untouched
+    assert got["quantity"].eq(f"paper-fig5-28cm{NO_RUNS}").any() and (got.key == "fig2_slope").sum() == 1
+    fresh = scorecard(specs, tmp_path / "runs")  # without a record to grow: what is on disk, nothing else
+    assert set(fresh["quantity"]) == {f"paper-fig6-disk{NO_RUNS}", f"paper-fig5-28cm{NO_RUNS}"}

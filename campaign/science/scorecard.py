@@ -122,6 +122,9 @@ def _base(name: str) -> str:
     return name.split("--", 1)[0]
 
 
+NO_RUNS = ": no finished runs"  # the row of a campaign none of whose runs is on disk
+
+
 def _row(figure, quantity, paper_key, value, error, campaign, role="held-out", paper_text=None):
     p = PAPER.get(paper_key) if paper_key else None
     ok = within(paper_key, value, error) if p is not None else None
@@ -145,7 +148,7 @@ def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
         base = _base(spec.name)
         frames[base] = df
         if df.empty:
-            rows.append({"figure": "-", "quantity": f"{base}: no finished runs", "paper": None, "unit": "", "dem": math.nan,
+            rows.append({"figure": "-", "quantity": f"{base}{NO_RUNS}", "paper": None, "unit": "", "dem": math.nan,
                          "error": math.nan, "tolerance": "", "pass": None, "role": "held-out", "campaign": spec.name,
                          "key": base})
             continue
@@ -184,7 +187,9 @@ def scorecard(specs, root: Path, material=None, targets: tuple[str, ...] = (), p
               previous: pd.DataFrame | None = None) -> pd.DataFrame:
     """The scorecard of ``specs``' finished runs: a calibrated ``material``'s own targets first (its
     record's paper targets join ``targets``), every row stamped with ``provenance`` ({command, commit,
-    date}); with ``previous`` (a scorecard grown by parts) it replaces only the rows of these campaigns."""
+    date}); with ``previous`` (a scorecard grown by parts) it replaces only the rows of these campaigns that
+    have finished runs on disk: a campaign whose runs are gone (another machine, a new session) keeps the rows
+    it was scored with, each with its command, commit and date."""
     cal = getattr(material, "calibration", None) if material is not None else None
     if cal:
         targets = tuple(targets) + tuple(cal.get("paper_targets", ()))
@@ -194,7 +199,11 @@ def scorecard(specs, root: Path, material=None, targets: tuple[str, ...] = (), p
     if provenance:
         df = df.assign(**provenance)
     if previous is not None:
-        df = merge(previous, df, {_base(s.name) for s in specs})
+        unrun = {q[:-len(NO_RUNS)] for q in df["quantity"] if str(q).endswith(NO_RUNS)} if len(df) else set()
+        recorded = {b for b in unrun if len(previous) and previous["campaign"].map(lambda c: b in campaigns_of(c)).any()}
+        if recorded:
+            df = df[~df["quantity"].isin({f"{b}{NO_RUNS}" for b in recorded})].reset_index(drop=True)
+        df = merge(previous, df, {_base(s.name) for s in specs} - recorded)
     return df
 
 
