@@ -258,9 +258,9 @@ def cmd_scorecard(args) -> int:
     only = tuple(c for c in (args.campaigns or "").split(",") if c)
     cmd = "campaign " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "campaign scorecard"
     if args.write_specs:  # the campaigns as files; nothing is parsed twice or run
-        return _write_scorecard_specs(Path(args.write_specs), spec_files(paper_spec_data(args.level, scene, material,
-                                                                                        only=only), cmd))
-    specs = paper_specs(args.level, scene, material, only=only)
+        return _write_scorecard_specs(Path(args.write_specs), spec_files(paper_spec_data(
+            args.level, scene, material, only=only, replicates=args.replicates), cmd))
+    specs = paper_specs(args.level, scene, material, only=only, replicates=args.replicates)
     root = find_runs_root(specs[0].source, args.runs)
     if args.run:
         from .execution.machine import Machine
@@ -278,11 +278,12 @@ def cmd_scorecard(args) -> int:
         previous = read_csv(old_csv) if old_csv.exists() else pd.DataFrame()
     df = scorecard(specs, root, material, targets, provenance, previous)
     part = ((f"level {args.level or 'as each spec says'}" + (f", scene {scene}" if scene else "")
-             + (f", material {material.id}" if material is not None else "")))
+             + (f", material {material.id}" if material is not None else "")
+             + (f", {args.replicates} replicate beds a campaign" if args.replicates > 1 else "")))
     note = (f"Scorecard: the paper's numbers and claims beside the DEM's. Made by `{cmd}`; {part}." if not args.update
             else "Scorecard: the paper's numbers and claims beside the DEM's, grown campaign by campaign with "
                  f"`campaign scorecard --update` (each row's command, commit and date below); this part: {part}.")
-    text = markdown(df, note, _left_to_run(campaigns_to_score(df), args.level, scene, material, root))
+    text = markdown(df, note, _left_to_run(campaigns_to_score(df), args.level, scene, material, root, args.replicates))
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -293,7 +294,7 @@ def cmd_scorecard(args) -> int:
     return 0
 
 
-def _left_to_run(names: list[str], level, scene: dict, material, root: Path) -> dict[str, str]:
+def _left_to_run(names: list[str], level, scene: dict, material, root: Path, replicates: int = 1) -> dict[str, str]:
     """{paper campaign: "~N core-hours left"} by the plan's estimate over its runs not done under ``root``."""
     from .core.spec import parse_spec
     from .execution.machine import Machine
@@ -303,7 +304,7 @@ def _left_to_run(names: list[str], level, scene: dict, material, root: Path) -> 
     if not names:
         return {}
     machine, out = Machine.from_env(), {}
-    for name, data in paper_spec_data(level, scene, material, only=tuple(names)).items():
+    for name, data in paper_spec_data(level, scene, material, only=tuple(names), replicates=replicates).items():
         rows, _, _ = plan_rows(parse_spec(data, source=str(PAPER_DIR / f"{name}.toml")), root, machine)
         left = [r for r in rows if r["state"] != "done"]
         out[name] = f"{len(left)} of {len(rows)} runs left, ~{sum(r['core_seconds'] for r in left) / 3600:.1f} core-hours"
@@ -722,6 +723,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--campaigns", default=None, metavar="NAMES",
                    help="only these of campaigns/paper/ (comma-separated file names without .toml, e.g. "
                         "fig2-bronze-depth) (default: all)")
+    p.add_argument("--replicates", type=int, default=1, metavar="N",
+                   help="replicate beds per campaign: its seed s and s+1 ... s+N-1, error bars from their scatter "
+                        "(default 1; its seed-s runs are the same runs)")
     p.add_argument("--run", action="store_true", help="run what is missing first (resumes)")
     p.add_argument("-j", "--jobs", type=int, default=2, help="LIGGGHTS processes at once, with --run")
     p.add_argument("--runs", default=None, help="runs folder (default: $CAMPAIGN_RUNS, else the project's runs/)")

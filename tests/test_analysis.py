@@ -369,3 +369,25 @@ def test_a_grown_scorecard_keeps_the_rows_of_a_campaign_whose_runs_are_gone_and_
     assert got["quantity"].eq(f"paper-fig5-28cm{NO_RUNS}").any() and (got.key == "fig2_slope").sum() == 1
     fresh = scorecard(specs, tmp_path / "runs")  # without a record to grow: what is on disk, nothing else
     assert set(fresh["quantity"]) == {f"paper-fig6-disk{NO_RUNS}", f"paper-fig5-28cm{NO_RUNS}"}
+
+
+def test_replicate_beds_of_the_scorecard_add_seeds_beside_the_campaigns_own_and_keep_its_runs():
+    import sys
+
+    from campaign.core.catalog import MATERIALS
+    from campaign.core.spec import SpecError
+    from campaign.science.scorecard import paper_spec_data, paper_specs
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import benchlib
+
+    one = paper_specs("draft", material=MATERIALS["glass-beads-bulk"], only=("fig2-bronze-depth",))[0]
+    three = paper_specs("draft", material=MATERIALS["glass-beads-bulk"], only=("fig2-bronze-depth",), replicates=3)[0]
+    assert one.seeds == (2,) and three.seeds == (2, 3, 4) and one.name == three.name  # the same folder
+    k1, k3 = benchlib.planned_case_keys(one), benchlib.planned_case_keys(three)
+    assert k1.items() <= k3.items() and len(k3) == 3 * len(k1)  # seed 2's runs are the same runs
+    data = paper_spec_data(only=("fig2-bronze-depth",), replicates=2)["fig2-bronze-depth"]
+    assert "seed" not in data["bed"] and data["sweep"]["seed"] == [2, 3]
+    for bad in (0, 11, 1.5):
+        with pytest.raises(SpecError, match="--replicates"):
+            paper_spec_data(only=("fig2-bronze-depth",), replicates=bad)

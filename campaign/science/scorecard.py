@@ -43,9 +43,11 @@ def paper_campaigns() -> list[str]:
 
 
 def paper_spec_data(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
-                    only: tuple[str, ...] = ()) -> dict[str, dict]:
+                    only: tuple[str, ...] = (), replicates: int = 1) -> dict[str, dict]:
     """{file stem: spec data} of the paper's built-in campaigns (``only`` these, by file stem) as TOML holds
-    them, optionally at another level, scene or catalogue material, renamed (another folder) when changed.
+    them, optionally at another level, scene or catalogue material, renamed (another folder) when changed;
+    ``replicates`` > 1 gives each campaign replicate beds, its own seed s and s+1, ..., s+replicates-1, in the
+    same folder (its seed-s runs are the same runs: more replicates resume into fewer).
     The one place where a scorecard's campaign is defined: ``paper_specs`` parses these and ``spec_files``
     writes them for a cluster, so both plan the same runs."""
     from ..core.plan import spec_fidelity
@@ -53,6 +55,8 @@ def paper_spec_data(level: str | None = None, scene: dict | None = None, materia
 
     if level is not None and level not in FIDELITY:
         raise SpecError("--level", level, "allowed: " + ", ".join(FIDELITY))
+    if not (isinstance(replicates, int) and 1 <= replicates <= MAX_REPLICATES):
+        raise SpecError("--replicates", replicates, f"a whole number of beds, 1 to {MAX_REPLICATES}")
     extra = scene_overrides(dict(scene or {}), "--scene")
     for name in only:
         if name not in paper_campaigns():
@@ -77,18 +81,21 @@ def paper_spec_data(level: str | None = None, scene: dict | None = None, materia
             tag = suffix or (spec_fidelity(parse_spec(data, source=str(path))).name
                              + (f"-{material.id}" if material is not None else ""))
             data["name"] = _safe_name(data["name"], tag)
+        if replicates > 1:
+            first = data["bed"].pop("seed", 1)
+            data["sweep"]["seed"] = [first + i for i in range(replicates)]
         out[path.stem] = data
     return out
 
 
 def paper_specs(level: str | None = None, scene: dict | None = None, material=None, suffix: str = "",
-                only: tuple[str, ...] = ()) -> list:
+                only: tuple[str, ...] = (), replicates: int = 1) -> list:
     """The paper's built-in campaigns (``only`` these, by file stem), optionally at another level, scene or
-    material (another folder name)."""
+    material (another folder name), with ``replicates`` beds each."""
     from ..core.spec import parse_spec
 
     return [parse_spec(data, source=str(PAPER_DIR / f"{stem}.toml"))
-            for stem, data in paper_spec_data(level, scene, material, suffix, only).items()]
+            for stem, data in paper_spec_data(level, scene, material, suffix, only, replicates).items()]
 
 
 def spec_files(data: dict[str, dict], command: str) -> dict[str, str]:
@@ -122,6 +129,7 @@ def _base(name: str) -> str:
     return name.split("--", 1)[0]
 
 
+MAX_REPLICATES = 10
 NO_RUNS = ": no finished runs"  # the row of a campaign none of whose runs is on disk
 
 
