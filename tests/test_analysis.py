@@ -391,3 +391,22 @@ def test_replicate_beds_of_the_scorecard_add_seeds_beside_the_campaigns_own_and_
     for bad in (0, 11, 1.5):
         with pytest.raises(SpecError, match="--replicates"):
             paper_spec_data(only=("fig2-bronze-depth",), replicates=bad)
+
+
+def test_a_number_that_passes_only_by_twice_its_error_is_marked_apart_from_one_within_its_tolerance():
+    import pandas as pd
+
+    from campaign.science.scorecard import _row, markdown, passes_by_error_only
+
+    close = _row("Fig. 3(a)", "slope exponent", "slope_vs_ratio", 0.55, 0.02, "c")  # 0.05 off: within +-0.1
+    vague = _row("Fig. 3(c)", "d_0 exponent", "d0_vs_ratio", 0.19, 0.45, "c")  # 0.40 off, 2 x 0.45 > 0.40
+    wrong = _row("Fig. 8(a)", "t_0 exponent", "t0_vs_ratio_k", 0.12, 0.04, "c")  # 0.13 off, 2 x 0.04 < 0.13
+    assert close["pass"] and vague["pass"] and not wrong["pass"]
+    assert [passes_by_error_only(r) for r in (close, vague, wrong)] == [False, True, False]
+    df = pd.DataFrame([close, vague, wrong])
+    text = markdown(df)
+    assert "2 of 3 pass, 1 of them only within twice their error (`yes*`)" in text
+    assert "| 0.19 +/- 0.45 | +-0.1 | yes* |" in text and "| 0.550 +/- 0.020 | +-0.1 | yes |" in text
+    # read back from the csv (pass as numpy bools, claims' values as text) the mark is the same
+    back = df.astype({"pass": object}).assign(dem=[0.55, 0.19, 0.12])
+    assert [passes_by_error_only(r) for _, r in back.iterrows()] == [False, True, False]

@@ -333,12 +333,14 @@ def markdown(df: pd.DataFrame, title_note: str = "", costs: dict[str, str] | Non
             lines.append(f"\n**{role}**: none.\n")
             continue
         tested = sub[sub["pass"].notna()]
-        lines.append(f"\n**{role}** ({int(tested['pass'].sum())} of {len(tested)} pass; {len(sub) - len(tested)} not "
-                     "testable here)\n")
+        by_error = sum(passes_by_error_only(r) for _, r in tested.iterrows())
+        lines.append(f"\n**{role}** ({int(tested['pass'].sum())} of {len(tested)} pass"
+                     + (f", {by_error} of them only within twice their error (`yes*`)" if by_error else "")
+                     + f"; {len(sub) - len(tested)} not testable here)\n")
         lines += ["| figure | quantity | paper | DEM | tolerance | pass | campaign |", "|---|---|---|---|---|---|---|"]
         for _, r in sub.iterrows():
             mark = "-" if r["pass"] is None or (isinstance(r["pass"], float) and math.isnan(r["pass"])) else \
-                ("yes" if r["pass"] else "no")
+                ("yes*" if passes_by_error_only(r) else "yes" if r["pass"] else "no")
             paper = r["paper"] if isinstance(r["paper"], str) else (
                 "-" if r["paper"] is None or not math.isfinite(float(r["paper"])) else
                 f"{r['paper']:g} {r['unit'] if isinstance(r['unit'], str) else ''}".strip())
@@ -359,6 +361,21 @@ def markdown(df: pd.DataFrame, title_note: str = "", costs: dict[str, str] | Non
             lines.append("\nA campaign too large for this machine: the same `campaign scorecard` with `--write-specs DIR` "
                          "writes it for `campaign submit` on a cluster; this command with `--runs` at its runs scores it.")
     return "\n".join(lines) + "\n"
+
+
+def passes_by_error_only(r) -> bool:
+    """Does a scorecard row pass only because twice its error exceeds the tolerance (its value itself outside)?
+    Such a pass says the DEM's number is too uncertain to disagree, not that it agrees: marked ``yes*``."""
+    key, dem, ok = r.get("key"), r.get("dem"), r.get("pass")
+    if ok is None or (isinstance(ok, float) and math.isnan(ok)) or not bool(ok):
+        return False
+    if key not in PAPER or isinstance(dem, str) or dem is None:
+        return False
+    try:
+        dem = float(dem)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(dem) and not within(key, dem, 0.0)
 
 
 def campaigns_to_score(df: pd.DataFrame) -> list[str]:
