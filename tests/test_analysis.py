@@ -408,5 +408,5 @@ def test_a_number_that_passes_only_by_twice_its_error_is_marked_apart_from_one_w
     assert "2 of 3 pass, 1 of them only within twice their error (`yes*`)" in text
     assert "| 0.19 +/- 0.45 | +-0.1 | yes* |" in text and "| 0.550 +/- 0.020 | +-0.1 | yes |" in text
     # read back from the csv (pass as numpy bools, claims' values as text) the mark is the same
-    back = df.astype({"pass": object}).assign(dem=[0.55, 0.19, 0.12])
-    assert [passes_by_error_only(r) for _, r in back.iterrows()] == [False, True, False]
+    back = df.astype({"pass": object}).assign(dem=["0.55", "0.19", "k = 0.12"])
+    assert [passes_by_error_only(r) for _, r in back.iterrows()] == [False, True, False]  # (a claim: never)

@@ -369,10 +369,10 @@ def passes_by_error_only(r) -> bool:
     key, dem, ok = r.get("key"), r.get("dem"), r.get("pass")
     if ok is None or (isinstance(ok, float) and math.isnan(ok)) or not bool(ok):
         return False
-    if key not in PAPER or isinstance(dem, str) or dem is None:
+    if key not in PAPER or dem is None:
         return False
     try:
-        dem = float(dem)
+        dem = float(dem)  # (read back from the csv a number may be text: the column also holds claims)
     except (TypeError, ValueError):
         return False
     return math.isfinite(dem) and not within(key, dem, 0.0)
