@@ -76,7 +76,70 @@ def bulk_rows(cal_root: Path, jobs: int, run: set[str]) -> list[dict]:
         rows.append({"set": "glass-beads-bulk", "kind": "bulk", "quantity": t["name"], "value": v.get("mean"),
                      "sd": v.get("sd"), "n": v.get("n"), "target": t["value"], "tolerance": t["tolerance"],
                      "source": "the calibrated beads (campaign/core/calibrated/glass-beads-bulk.json, fresh seeds)"})
+    return rows + critical_packing_rows(cal_root)
+
+
+PHI_CS = "phi_cs (the shear cell's critical packing)"
+PHI_BED = "phi of the impact beds"
+
+
+def critical_packing_rows(cal_root: Path) -> list[dict]:
+    """The shear cell's critical-state packing phi_cs of each set, read from the runs of its bulk tests (the same
+    runs as its critical_friction row; nothing run): how dense a bed is against its own critical state is what
+    Umbanhowar & Goldman (PRE 82, 010301, 2010) found impact to depend on."""
+    from campaign.core import catalog
+    from campaign.science.calibration import load_calibration_spec, read_outputs
+
+    cal = catalog.MATERIALS["glass-beads-bulk"].calibration
+    points = [(name, load_calibration_spec(cs), None, list(SEEDS), contacts)
+              for name, (contacts, _, _, cs) in LEADS.items()]
+    points.append(("glass-beads-bulk", load_calibration_spec(CAL_SPEC), cal["validation"]["x"],
+                   list(cal["validation_seeds"]), None))
+    rows = []
+    for name, spec, x, seeds, contacts in points:
+        got = read_outputs(spec, x if x is not None else lead_point(spec, contacts), seeds, cal_root,
+                           "critical_friction", "phi_cs")
+        if got:
+            rows.append({"set": name, "kind": "bulk", "quantity": PHI_CS, "value": float(np.mean(got)),
+                         "sd": float(np.std(got, ddof=1)) if len(got) > 1 else None, "n": len(got),
+                         "source": "the shear runs of the set's critical_friction row"})
+        else:  # its runs are not on this machine: the committed row stands
+            rows += _committed(name, "bulk", PHI_CS)
     return rows
+
+
+def _committed(name: str, kind: str, quantity: str) -> list[dict]:
+    committed = benchlib.RESULTS / "leads.csv"
+    if not committed.exists():
+        return []
+    old = pd.read_csv(committed)
+    old = old[(old["set"] == name) & (old["kind"] == kind) & (old["quantity"] == quantity)]
+    return old.dropna(axis=1, how="all").to_dict("records")
+
+
+def relative_packing_rows(df: pd.DataFrame) -> list[dict]:
+    """phi of the impact beds minus phi_cs, per set that has both: how far above its critical state a bed is."""
+    rows = []
+    for name, g in df.groupby("set", sort=False):
+        bed, cs = g[g["quantity"] == PHI_BED], g[g["quantity"] == PHI_CS]
+        if len(bed) and len(cs):
+            rows.append({"set": name, "kind": "fig2", "quantity": "phi of the impact beds - phi_cs",
+                         "value": float(bed["value"].iloc[0] - cs["value"].iloc[0])})
+    return rows
+
+
+def bed_packing(spec, root: Path) -> list[float]:
+    """The packing fraction of each distinct bed the spec's done impacts ran in (bed.json's phi_bulk)."""
+    from campaign.api import impact_dirs_of
+    from campaign.execution.store import read_json
+
+    beds = {}
+    for d in impact_dirs_of(spec, root):
+        bed = (read_json(d / "params.json") or {}).get("params", {}).get("bed_dir")
+        got = read_json(d.parent / bed / "bed.json") if bed else None
+        if got and got.get("phi_bulk") is not None:
+            beds[bed] = float(got["phi_bulk"])
+    return list(beds.values())
 
 
 def fig2_fit(df: pd.DataFrame) -> dict:
@@ -112,6 +175,11 @@ def impact_rows(root: Path, jobs: int, run: set[str]) -> list[dict]:
         for _, r in df[df["v_c"].isin(speeds)].iterrows():
             rows.append({"set": name, "kind": "fig2", "quantity": f"d at {r['v_c']:g} m/s", "value": r["d"],
                          "flags": r["flags"] if isinstance(r["flags"], str) else "", "campaign": spec.name})
+        phi = bed_packing(spec, root)
+        if phi:
+            rows.append({"set": name, "kind": "fig2", "quantity": PHI_BED, "value": float(np.mean(phi)),
+                         "sd": float(np.std(phi, ddof=1)) if len(phi) > 1 else None, "n": len(phi),
+                         "campaign": spec.name})
         if fit:
             rows.append({"set": name, "kind": "fig2", "quantity": f"slope over {fit['speeds']} m/s", "value": fit["slope"],
                          "sd": fit["slope_se"], "target": 0.0189, "campaign": spec.name})
@@ -170,6 +238,7 @@ def main() -> int:
     if unknown:
         ap.error(f"--leads {','.join(sorted(unknown))}: allowed: {', '.join(LEADS)}")
     df = pd.DataFrame(bulk_rows(cal_root, args.jobs, run) + impact_rows(root, args.jobs, run))
+    df = pd.concat([df, pd.DataFrame(relative_packing_rows(df))], ignore_index=True)
     return benchlib.write_results("leads", df, report)
 
 

@@ -249,6 +249,57 @@ def evaluate(spec: CalibrationSpec, xs, seeds, root: Path, jobs: int, log=lambda
     return out
 
 
+def read_outputs(spec: CalibrationSpec, x, seeds, root: Path, target: str, field: str) -> list[float]:
+    """Another output ``field`` of the test behind ``target`` (e.g. the shear cell's phi_cs beside its mu_cs) at the
+    parameter set ``x`` on ``seeds``, from its done runs under ``root``: the same runs ``evaluate`` names, read only
+    (a run not on disk, or not done, gives nothing; nothing is written or run)."""
+    from ..core.identity import canonical_json, params_dict
+    from ..execution.kinds import identify
+    from ..execution.machine import Machine
+    from ..execution.store import read_json
+
+    by_name = {t.name: t for t in spec.targets}
+    if target not in by_name:
+        raise SpecError("target", target, "allowed: " + ", ".join(by_name))
+    t = by_name[target]
+    if field not in TEST_FIELDS[t.test][1]:
+        raise SpecError("field", field, f"allowed for {t.test}: " + ", ".join(TEST_FIELDS[t.test][1]))
+    version = Machine.from_env().version()
+    mat = candidate(spec, x)
+    cdir = root / spec.name
+    by_params = None  # runs named by an older template (the same parameters): found by their params.json
+    out = []
+    for seed in (seeds if t.test != "drop" else seeds[:1]):
+        params = test_params(spec, mat, t, seed)
+        _, name = identify(params, version)
+        res = read_json(cdir / name / TEST_FIELDS[t.test][0])
+        if res is None:
+            if by_params is None:
+                by_params = _runs_by_params(cdir, t.test, version)
+            d = by_params.get(canonical_json(params_dict(params)))
+            res = read_json(d / TEST_FIELDS[t.test][0]) if d is not None else None
+        if res is not None and res.get(field) is not None:
+            out.append(float(res[field]))
+    return out
+
+
+def _runs_by_params(cdir: Path, kind: str, version: str) -> dict[str, Path]:
+    """{canonical parameters: folder} of a calibration's ``kind`` runs of this LIGGGHTS version (read only)."""
+    from ..core.identity import canonical_json
+    from ..errors import ReadError
+    from ..execution.store import read_json
+
+    out = {}
+    for d in sorted(cdir.glob(f"{kind}-*")) if cdir.is_dir() else ():
+        try:
+            meta = read_json(d / "params.json")
+        except ReadError:
+            continue
+        if isinstance(meta, dict) and isinstance(meta.get("params"), dict) and meta.get("liggghts_version") == version:
+            out[canonical_json(meta["params"])] = d
+    return out
+
+
 def score_point(spec: CalibrationSpec, x, values: dict[str, list[float]], failed=()) -> dict:
     """The cost of one parameter set from its measured values (mean over seeds per target)."""
     per = {}
