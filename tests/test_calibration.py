@@ -87,3 +87,34 @@ def test_a_tiny_calibration_runs_resumes_after_kill_9_and_installs(tmp_path):
     mat = next(m for m in calibrated_materials(path.parent) if m.id == "glass-beads-tiny-test")
     assert mat.restitution == pytest.approx(cal["best"]["params"]["restitution"])
     assert mat.calibration["from"] == "glass-beads"
+
+
+@needs_liggghts  # (the runs' LIGGGHTS version is the binary's banner)
+def test_another_output_of_a_points_tests_is_read_from_its_runs_even_under_an_older_name(tmp_path):
+    from campaign.core.identity import params_dict
+    from campaign.execution.kinds import identify
+    from campaign.execution.machine import Machine
+    from campaign.science.calibration import candidate, read_outputs, test_params
+
+    spec = parse_calibration_spec({**BASE, "targets": {
+        "mu": {"test": "shear", "field": "mu_cs", "value": 0.4, "tolerance": 0.1, "source": "y"}}})
+    version = Machine.from_env().version()
+    t = spec.targets[0]
+    runs = []
+    for seed, name_of in ((1, "now"), (2, "older")):
+        params = test_params(spec, candidate(spec, [0.5]), t, seed)
+        name = identify(params, version)[1] if name_of == "now" else "shear-0123456789ab"  # a template rename
+        d = tmp_path / spec.name / name
+        d.mkdir(parents=True)
+        (d / "params.json").write_text(json.dumps({"kind": "shear", "liggghts_version": version,
+                                                   "params": params_dict(params)}))
+        (d / "shear.json").write_text(json.dumps({"mu_cs": 0.4 + seed / 100, "phi_cs": 0.56 + seed / 100}))
+        runs.append(d)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    assert read_outputs(spec, [0.5], [1, 2], tmp_path, "mu", "phi_cs") == pytest.approx([0.57, 0.58])
+    assert read_outputs(spec, [0.5], [1, 2, 3], tmp_path, "mu", "mu_cs") == pytest.approx([0.41, 0.42])  # seed 3: none
+    assert read_outputs(spec, [0.9], [1], tmp_path, "mu", "phi_cs") == []  # another point: not these runs
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # reading never writes
+    with pytest.raises(SpecError) as err:
+        read_outputs(spec, [0.5], [1], tmp_path, "mu", "phi")
+    assert err.value.key == "field"
