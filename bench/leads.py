@@ -41,6 +41,11 @@ LEADS = {
                                "the calibrated beads' contacts with LIGGGHTS' epsd2 rolling model instead of cdt: "
                                "does the model alone move the repose and the depth apart?",
                                benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-epsd2.toml"),
+    "calibrated-plain-pour": ({**CALIBRATED, "pour_friction": CALIBRATED["friction"]},
+                              "campaigns/leads/fig2-calibrated-plain-pour.toml",
+                              "the calibrated beads' contacts poured at their own friction (0.793) instead of 0.220: the "
+                              "same contacts and critical state, a looser bed; does the depth follow phi - phi_cs?",
+                              CAL_SPEC),
 }
 
 
