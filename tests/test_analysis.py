@@ -410,3 +410,24 @@ def test_a_number_that_passes_only_by_twice_its_error_is_marked_apart_from_one_w
     # read back from the csv (pass as numpy bools, claims' values as text) the mark is the same
     back = df.astype({"pass": object}).assign(dem=["0.55", "0.19", "k = 0.12"])
     assert [passes_by_error_only(r) for _, r in back.iterrows()] == [False, True, False]  # (a claim: never)
+
+
+def test_a_stops_independence_of_radius_and_density_is_tested_where_a_series_spans_one_and_not_the_other():
+    import numpy as np
+    import pandas as pd
+
+    from campaign.science.verdicts import astop_independence
+
+    rng = np.random.default_rng(3)
+    R = np.repeat([0.013, 0.025, 0.040], 4)
+    d = np.tile([0.01, 0.02, 0.03, 0.04], 3) * R / 0.013 * 0.8
+    cases = pd.DataFrame({"R": R, "rho_s": 8000.0, "d": d, "a_stop": 10 + 400 * d + rng.normal(0, 0.5, len(d))})
+    got = astop_independence(cases, "R", "rho_s")
+    assert got["holds"] == "yes" and "change across R 0.013-0.04" in got["text"]
+    dependent = cases.assign(a_stop=cases.a_stop + 8 * np.log(cases.R / 0.013))  # +9 m/s^2 across the series
+    assert astop_independence(dependent, "R", "rho_s")["holds"] == "no"
+    noisy = cases.assign(a_stop=cases.a_stop + rng.normal(0, 30, len(d)))
+    assert astop_independence(noisy, "R", "rho_s")["holds"] == "not tested"  # its error is too large to tell
+    assert astop_independence(cases, "rho_s", "R") is None  # the density does not vary: no test of it
+    assert astop_independence(cases.assign(rho_s=cases.R * 3e5), "R", "rho_s") is None  # both vary: confounded
+    assert astop_independence(cases.iloc[:4], "R", "rho_s") is None  # too few cases

@@ -42,6 +42,10 @@ THRESHOLDS = {
     # curve 90 % saturated at 1.5 m/s: 36 % of t_0 at 0.15 m/s, 57 % at 0.3 m/s)
     "disk_low_v": 0.3,  # m/s
     "disk_spread": 0.15,  # relative standard deviation of a disk's t_c above 1.5 m/s: a plateau
+    "astop_saturation": 4.5,  # d/R: a_stop grows with d until here (Fig. 13), the range its independence claims use
+    "astop_vary": 0.3,  # ln(max/min) of R or rho_s a series must span for a_stop's independence of it to be tested
+    "astop_fixed": 0.2,  # ... while the other spans at most this (the paper: a_stop depends on neither)
+    "astop_resolve": 0.5,  # the change is resolved if twice its error is at most this fraction of the mean a_stop
 }
 
 
@@ -282,6 +286,33 @@ def _stop(an: Analysis, cases: pd.DataFrame):
         an.claim("a_stop increases with the final depth d", "increases, ~linearly for R < d < 4.5 R (Fig. 13)",
                  f"slope {_pm(f['slope'], f.errors['slope'])} (m/s^2)/m over {f.n} cases",
                  "yes" if f.params["slope"] > 2 * max(f.errors["slope"], 0) else "no", "Fig. 13")
+    spheres = ok[ok["shape"] == "sphere"] if "shape" in ok else ok
+    before = spheres[spheres.d < THRESHOLDS["astop_saturation"] * spheres.R]
+    for col, other, what, fig in (("R", "rho_s", "radius", "Fig. 13(b)"), ("rho_s", "R", "density", "Fig. 13(a)")):
+        claim = astop_independence(before, col, other)
+        if claim is not None:
+            an.claim(f"at the same depth a_stop does not depend on the sphere's {what}",
+                     f"independent of {col} before saturation, d < 4.5 R ({fig})", claim["text"], claim["holds"], fig)
+
+
+def astop_independence(cases: pd.DataFrame, col: str, other: str) -> dict | None:
+    """Fig. 13's claims that a_stop depends on depth alone, not on the sphere's radius or density: a_stop = s d + c +
+    b ln(col) over the cases (d < 4.5 R), where ``col`` spans a range and ``other`` hardly any; the change b ln(max/min)
+    across the series is no change if within twice its error, and untested if that error is too large to tell."""
+    if len(cases) < 5:
+        return None
+    x, y = cases[col].to_numpy(float), cases[other].to_numpy(float)
+    span, fixed = np.log(x.max() / x.min()), np.log(y.max() / y.min())
+    if span < THRESHOLDS["astop_vary"] or fixed > THRESHOLDS["astop_fixed"]:
+        return None
+    f = A._linear_lsq(np.column_stack([cases.d, np.ones(len(cases)), np.log(x)]), cases.a_stop.to_numpy(float),
+                      ["slope", "c", "b"])
+    change, err, mean = f["b"] * span, f.errors["b"] * span, float(cases.a_stop.mean())
+    text = (f"change across {col} {x.min():.3g}-{x.max():.3g}: {_pm(change, err)} m/s^2 (mean a_stop {mean:.3g} m/s^2, "
+            f"{f.n} cases, a_stop = s d + c + b ln {col})")
+    if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
+        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    return {"text": text, "holds": "yes" if abs(change) <= 2 * err else "no"}
 
 
 def disk_claim(df: pd.DataFrame) -> dict | None:
