@@ -420,14 +420,17 @@ def test_a_stops_independence_of_radius_and_density_is_tested_where_a_series_spa
 
     rng = np.random.default_rng(3)
     R = np.repeat([0.013, 0.025, 0.040], 4)
-    d = np.tile([0.01, 0.02, 0.03, 0.04], 3) * R / 0.013 * 0.8
+    d = np.tile([0.01, 0.02, 0.03, 0.04], 3) * (1 + R)  # (the same depths for every R: no collinearity)
     cases = pd.DataFrame({"R": R, "rho_s": 8000.0, "d": d, "a_stop": 10 + 400 * d + rng.normal(0, 0.5, len(d))})
     got = astop_independence(cases, "R", "rho_s")
     assert got["holds"] == "yes" and "change across R 0.013-0.04" in got["text"]
     dependent = cases.assign(a_stop=cases.a_stop + 8 * np.log(cases.R / 0.013))  # +9 m/s^2 across the series
     assert astop_independence(dependent, "R", "rho_s")["holds"] == "no"
-    noisy = cases.assign(a_stop=cases.a_stop + rng.normal(0, 30, len(d)))
+    noisy = cases.assign(a_stop=cases.a_stop + np.random.default_rng(0).normal(0, 30, len(d)))
     assert astop_independence(noisy, "R", "rho_s")["holds"] == "not tested"  # its error is too large to tell
+    # a large change resolved beyond twice its error is a dependence, however large the error against the mean
+    strong = cases.assign(a_stop=cases.a_stop - 40 * np.log(cases.R / 0.013) + rng.normal(0, 8, len(d)))
+    assert astop_independence(strong, "R", "rho_s")["holds"] == "no"
     assert astop_independence(cases, "rho_s", "R") is None  # the density does not vary: no test of it
     assert astop_independence(cases.assign(rho_s=cases.R * 3e5), "R", "rho_s") is None  # both vary: confounded
     assert astop_independence(cases.iloc[:4], "R", "rho_s") is None  # too few cases

@@ -298,7 +298,8 @@ def _stop(an: Analysis, cases: pd.DataFrame):
 def astop_independence(cases: pd.DataFrame, col: str, other: str) -> dict | None:
     """Fig. 13's claims that a_stop depends on depth alone, not on the sphere's radius or density: a_stop = s d + c +
     b ln(col) over the cases (d < 4.5 R), where ``col`` spans a range and ``other`` hardly any; the change b ln(max/min)
-    across the series is no change if within twice its error, and untested if that error is too large to tell."""
+    across the series is a dependence if beyond twice its error, else no change, unless that error is too large to
+    tell (then untested)."""
     if len(cases) < 5:
         return None
     x, y = cases[col].to_numpy(float), cases[other].to_numpy(float)
@@ -310,9 +311,11 @@ def astop_independence(cases: pd.DataFrame, col: str, other: str) -> dict | None
     change, err, mean = f["b"] * span, f.errors["b"] * span, float(cases.a_stop.mean())
     text = (f"change across {col} {x.min():.3g}-{x.max():.3g}: {_pm(change, err)} m/s^2 (mean a_stop {mean:.3g} m/s^2, "
             f"{f.n} cases, a_stop = s d + c + b ln {col})")
+    if np.isfinite(err) and abs(change) > 2 * err:
+        return {"text": text, "holds": "no"}  # a dependence, resolved
     if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
         return {"text": text + ": too uncertain to tell", "holds": "not tested"}
-    return {"text": text, "holds": "yes" if abs(change) <= 2 * err else "no"}
+    return {"text": text, "holds": "yes"}
 
 
 def disk_claim(df: pd.DataFrame) -> dict | None:
