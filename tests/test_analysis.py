@@ -434,3 +434,14 @@ def test_a_stops_independence_of_radius_and_density_is_tested_where_a_series_spa
     assert astop_independence(cases, "rho_s", "R") is None  # the density does not vary: no test of it
     assert astop_independence(cases.assign(rho_s=cases.R * 3e5), "R", "rho_s") is None  # both vary: confounded
     assert astop_independence(cases.iloc[:4], "R", "rho_s") is None  # too few cases
+
+
+def test_a_claim_that_agrees_only_within_twice_its_error_says_so_and_the_scorecard_marks_it():
+    from campaign.science.scorecard import passes_by_error_only
+    from campaign.science.verdicts import BY_ERROR, by_error_note
+
+    assert by_error_note("slope_vs_ratio", 0.89, 0.25) == BY_ERROR  # 0.39 off, 2 x 0.25 > 0.39
+    assert by_error_note("slope_vs_ratio", 0.55, 0.25) == ""  # within the +-0.1 itself
+    assert by_error_note("slope_vs_ratio", 0.89, 0.05) == ""  # does not agree at all
+    row = {"key": "slope of d(v_c) ~ (rho_s/rho_g)^0.5", "dem": "k = 0.89 +/- 0.25" + BY_ERROR, "pass": True}
+    assert passes_by_error_only(row) and not passes_by_error_only({**row, "dem": "k = 0.55 +/- 0.25"})

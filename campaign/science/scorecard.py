@@ -366,9 +366,13 @@ def markdown(df: pd.DataFrame, title_note: str = "", costs: dict[str, str] | Non
 def passes_by_error_only(r) -> bool:
     """Does a scorecard row pass only because twice its error exceeds the tolerance (its value itself outside)?
     Such a pass says the DEM's number is too uncertain to disagree, not that it agrees: marked ``yes*``."""
+    from .verdicts import BY_ERROR
+
     key, dem, ok = r.get("key"), r.get("dem"), r.get("pass")
     if ok is None or (isinstance(ok, float) and math.isnan(ok)) or not bool(ok):
         return False
+    if isinstance(dem, str) and dem.endswith(BY_ERROR):  # a claim that says so
+        return True
     if key not in PAPER or dem is None:
         return False
     try:

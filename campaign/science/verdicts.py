@@ -91,6 +91,14 @@ class Analysis:
         self.claims.append(Claim(*args, **kw))
 
 
+BY_ERROR = " (agrees only within twice its error)"
+
+
+def by_error_note(key: str, value: float, error: float) -> str:
+    """A claim's note when the DEM's value agrees with the paper's only because twice its error exceeds the tolerance."""
+    return BY_ERROR if within(key, value, error) and not within(key, value, 0.0) else ""
+
+
 def group_of(row) -> str:
     return f"{row['impactor']} g={row['g_eff']:g}"
 
@@ -221,7 +229,8 @@ def _peak(an: Analysis):
         if "exponent" in f.params:
             k, e = f.params["exponent"], f.errors["exponent"]
             an.number(f"{gname}: exponent of a_peak ~ v_c^k above 1.5 m/s", k, e, "", "apeak_exponent")
-            an.claim(f"{gname}: a_peak ~ v_c^2 above ~1.5 m/s", "v_c^2 (Fig. 11)", f"k = {_pm(k, e)}",
+            an.claim(f"{gname}: a_peak ~ v_c^2 above ~1.5 m/s", "v_c^2 (Fig. 11)",
+                     f"k = {_pm(k, e)}" + by_error_note("apeak_exponent", k, e),
                      "yes" if within("apeak_exponent", k, e) else "no", "Fig. 11")
         if "a0" in f.params:
             a0, e0 = f.params["a0"], f.errors["a0"]
@@ -248,7 +257,8 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
             for key, f, what in ((keys[0], fs, "slope of d(v_c)"), (keys[1], fd, "d_0")):
                 an.number(f"exponent of the {what} against {label}", f["k"], f.errors["k"], "", key)
                 target = PAPER[key].value
-                an.claim(f"{what} ~ ({label})^{target:g}", f"{target:g} (Fig. 3)", f"k = {_pm(f['k'], f.errors['k'])}",
+                an.claim(f"{what} ~ ({label})^{target:g}", f"{target:g} (Fig. 3)",
+                         f"k = {_pm(f['k'], f.errors['k'])}" + by_error_note(key, f["k"], f.errors["k"]),
                          "yes" if within(key, f["k"], f.errors["k"]) else "no", "Fig. 3")
         try:
             c = A.depth_collapse_fit(cases)
@@ -271,7 +281,8 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
                 f = A.power_law_fit(x, t0)
                 an.number(f"exponent of t_0 against {label}", f["k"], f.errors["k"], "", key)
                 k_paper = PAPER[key].value
-                an.claim(f"t_0 ~ {label}^{k_paper:g}", f"{k_paper:g} (Fig. 8)", f"k = {_pm(f['k'], f.errors['k'])}",
+                an.claim(f"t_0 ~ {label}^{k_paper:g}", f"{k_paper:g} (Fig. 8)",
+                         f"k = {_pm(f['k'], f.errors['k'])}" + by_error_note(key, f["k"], f.errors["k"]),
                          "yes" if within(key, f["k"], f.errors["k"]) else "no", "Fig. 8")
         fk = A.t0_collapse_fit(t0, ratio, R_vals, g)
         an.scalings["t0"] = {"t0": t0, "x": ratio**0.25 * np.sqrt(R_vals / g), "fk": fk}
