@@ -324,7 +324,7 @@ def size_scene(case: Case, fid: Fidelity) -> Scene:
     dt = fid.dt_fraction * min(t_r, t_gg, t_gi)
     dt = float(f"{dt:.2e}")  # a round number in the deck, still within the fraction
 
-    gap = min(d_max, 0.25 * case.v_c**2 / case.g_eff)
+    gap = min(d_max, START_FALL[imp.shape] * case.v_c**2 / (2 * case.g_eff))
     v_start = math.sqrt(case.v_c**2 - 2 * case.g_eff * gap)
     t_fall = gap / max(v_start, 1e-9) if v_start > 0 else math.sqrt(2 * gap / case.g_eff)
     duration = t_fall + fid.duration_factor * t0_pred
@@ -340,6 +340,16 @@ def size_scene(case: Case, fid: Fidelity) -> Scene:
         duration_cap=duration, output_every=output_every, predicted_depth=d_pred, predicted_t0=t0_pred,
         impact_steps=steps, impact_particle_steps=float(steps) * n_grains,
     )
+
+
+# How high an impactor starts (its gap over the mean free surface): a grain diameter d_max, so that it starts clear of
+# the proudest grains, but at most this fraction of the height v_c^2 / 2g it could fall to reach v_c (the rest of v_c
+# is its speed at the start).  A sphere uses 0.9: with 0.5 (the rule before) a steel R = 4.0 cm sphere at 0.5 m/s
+# started 6.4 mm above the mean surface of its 7-11 mm draft grains, overlapped one at creation (the grains' kinetic
+# energy 1.5 J at the first output, 1.5x all the impact supplies: flagged `energy-rise`); with 0.9 it starts d_max up
+# whenever v_c >= sqrt(2 g d_max / 0.9) (0.34 m/s over 5.1 mm grains, 0.49 m/s over 10.7 mm).  A disk keeps 0.5: the
+# runner starts its face above the highest grain under it anyway (``outputs.bed.disk_start``).
+START_FALL = {"sphere": 0.9, "disk": 0.5}
 
 
 def settle_estimate(bed_depth: float, g: float, insert_fraction: float, packing: float) -> float:
