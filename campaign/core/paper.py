@@ -58,6 +58,12 @@ def within(key: str, value: float, error: float = 0.0) -> bool:
     return diff <= max(TOLERANCE[p.kind] * abs(p.value), err)
 
 
+def only_by_error(key: str, value: float, error: float) -> bool:
+    """Does a value agree with the paper's only because twice its error exceeds the tolerance (the value itself
+    outside it)?  Too uncertain to disagree, which is not agreement: the scorecard marks it ``yes*``."""
+    return within(key, value, error) and not within(key, value, 0.0)
+
+
 # The scalings (used by the scene model to size scenes, and drawn on the report's figures)
 C1_DEPTH = 0.204  # Eq. (dscale) through Fig. 2's line (slope 0.0189 s): bronze 1.91 cm into glass beads
 C2_DEPTH = 0.150  # m^0.25, through Fig. 2's intercept 0.0185 m

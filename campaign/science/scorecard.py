@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..core.paper import PAPER, TOLERANCE, within
+from ..core.paper import PAPER, TOLERANCE, only_by_error, within
 
 PAPER_DIR = Path(__file__).resolve().parents[2] / "campaigns" / "paper"
 # which of the paper's campaigns (file stems) score each of its numbers (core.paper.PAPER)
@@ -375,11 +375,11 @@ def passes_by_error_only(r) -> bool:
         return True
     if key not in PAPER or dem is None:
         return False
-    try:
-        dem = float(dem)  # (read back from the csv a number may be text: the column also holds claims)
+    try:  # (read back from the csv a number may be text: the column also holds claims)
+        dem, err = float(dem), float(r.get("error"))
     except (TypeError, ValueError):
         return False
-    return math.isfinite(dem) and not within(key, dem, 0.0)
+    return math.isfinite(dem) and only_by_error(key, dem, err if math.isfinite(err) else 0.0)
 
 
 def campaigns_to_score(df: pd.DataFrame) -> list[str]:

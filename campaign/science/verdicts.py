@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..core.paper import PAPER, within
+from ..core.paper import PAPER, only_by_error, within
 from . import analysis as A
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
@@ -96,7 +96,7 @@ BY_ERROR = " (agrees only within twice its error)"
 
 def by_error_note(key: str, value: float, error: float) -> str:
     """A claim's note when the DEM's value agrees with the paper's only because twice its error exceeds the tolerance."""
-    return BY_ERROR if within(key, value, error) and not within(key, value, 0.0) else ""
+    return BY_ERROR if only_by_error(key, value, error) else ""
 
 
 def group_of(row) -> str:
