@@ -445,3 +445,21 @@ def test_a_claim_that_agrees_only_within_twice_its_error_says_so_and_the_scoreca
     assert by_error_note("slope_vs_ratio", 0.89, 0.05) == ""  # does not agree at all
     row = {"key": "slope of d(v_c) ~ (rho_s/rho_g)^0.5", "dem": "k = 0.89 +/- 0.25" + BY_ERROR, "pass": True}
     assert passes_by_error_only(row) and not passes_by_error_only({**row, "dem": "k = 0.55 +/- 0.25"})
+
+
+def test_a_stop_that_falls_as_1_over_r_fails_the_independence_claim_and_passes_the_a_r_over_g_collapse():
+    import numpy as np
+    import pandas as pd
+
+    from campaign.science.verdicts import Analysis, _stop
+
+    R = np.repeat([0.013, 0.025, 0.040], 4)
+    d = np.tile([0.01, 0.02, 0.03, 0.04], 3) * (1 + R)
+    noise = np.random.default_rng(1).normal(0, 0.01, len(d))
+    cases = pd.DataFrame({"R": R, "rho_s": 8000.0, "g_eff": 9.81, "shape": "sphere", "d": d,
+                          "a_stop": (2 + 40 * d) * 9.81 / R * (1 + noise)})  # a R / g depends on d alone
+    an = Analysis(runs=pd.DataFrame(), cases=cases, include_flagged=False)
+    _stop(an, cases)
+    holds = {c.claim: c.holds for c in an.claims}
+    assert holds["at the same depth a_stop does not depend on the sphere's radius"] == "no"
+    assert holds["at the same depth a_stop R / g does not depend on R (a_stop ~ 1/R)"] == "yes"

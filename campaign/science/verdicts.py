@@ -304,9 +304,16 @@ def _stop(an: Analysis, cases: pd.DataFrame):
         if claim is not None:
             an.claim(f"at the same depth a_stop does not depend on the sphere's {what}",
                      f"independent of {col} before saturation, d < 4.5 R ({fig})", claim["text"], claim["holds"], fig)
+    # the paper's closing remark on Fig. 13(b), which the claim above contradicts: a_stop R / g collapses, a_stop ~ 1/R
+    scaled = before.assign(a_stop=before.a_stop * before.R / before.g_eff)
+    claim = astop_independence(scaled, "R", "rho_s", "a_stop R/g", "m")
+    if claim is not None:
+        an.claim("at the same depth a_stop R / g does not depend on R (a_stop ~ 1/R)",
+                 "a R/g against d collapses the radii (Fig. 13(b))", claim["text"], claim["holds"], "Fig. 13(b)")
 
 
-def astop_independence(cases: pd.DataFrame, col: str, other: str) -> dict | None:
+def astop_independence(cases: pd.DataFrame, col: str, other: str, label: str = "a_stop", unit: str = "m/s^2"
+                       ) -> dict | None:
     """Fig. 13's claims that a_stop depends on depth alone, not on the sphere's radius or density: a_stop = s d + c +
     b ln(col) over the cases (d < 4.5 R), where ``col`` spans a range and ``other`` hardly any; the change b ln(max/min)
     across the series is a dependence if beyond twice its error, else no change, unless that error is too large to
@@ -320,8 +327,8 @@ def astop_independence(cases: pd.DataFrame, col: str, other: str) -> dict | None
     f = A._linear_lsq(np.column_stack([cases.d, np.ones(len(cases)), np.log(x)]), cases.a_stop.to_numpy(float),
                       ["slope", "c", "b"])
     change, err, mean = f["b"] * span, f.errors["b"] * span, float(cases.a_stop.mean())
-    text = (f"change across {col} {x.min():.3g}-{x.max():.3g}: {_pm(change, err)} m/s^2 (mean a_stop {mean:.3g} m/s^2, "
-            f"{f.n} cases, a_stop = s d + c + b ln {col})")
+    text = (f"change across {col} {x.min():.3g}-{x.max():.3g}: {_pm(change, err)} {unit} (mean {label} {mean:.3g} {unit}, "
+            f"{f.n} cases, {label} = s d + c + b ln {col})")
     if np.isfinite(err) and abs(change) > 2 * err:
         return {"text": text, "holds": "no"}  # a dependence, resolved
     if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
