@@ -463,3 +463,17 @@ def test_a_stop_that_falls_as_1_over_r_fails_the_independence_claim_and_passes_t
     holds = {c.claim: c.holds for c in an.claims}
     assert holds["at the same depth a_stop does not depend on the sphere's radius"] == "no"
     assert holds["at the same depth a_stop R / g does not depend on R (a_stop ~ 1/R)"] == "yes"
+
+
+def test_a_campaign_scored_before_all_its_impacts_ran_says_so_in_every_row_and_still_merges_as_itself():
+    import pandas as pd
+
+    from campaign.science.scorecard import _row, campaigns_of, merge, partial_note
+
+    assert partial_note(5, 10) == " (5 of 10 impacts done)" and partial_note(10, 10) == ""
+    name = "paper-fig6-disk--draft-glass-beads-bulk"
+    old = pd.DataFrame([_row("Fig. 6", "alpha", "disk_alpha", 0.02, 0.01, name + partial_note(5, 10))])
+    assert campaigns_of(old["campaign"].iloc[0]) == {"paper-fig6-disk"}
+    new = pd.DataFrame([_row("Fig. 6", "alpha", "disk_alpha", 0.03, 0.01, name)])
+    got = merge(old, new, {"paper-fig6-disk"})  # the whole campaign scored again replaces its partial rows
+    assert list(got["campaign"]) == [name] and list(got["dem"]) == [0.03]

@@ -145,6 +145,7 @@ def _row(figure, quantity, paper_key, value, error, campaign, role="held-out", p
 def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
     """One row a paper number or claim that the campaigns' finished runs can say something about."""
     from ..api import results
+    from ..core.plan import make_plan
     from ..execution.runner import campaign_dir
     from ..outputs.gather import histories_of
     from . import analysis as A
@@ -163,24 +164,25 @@ def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
         cdir = campaign_dir(spec, root)
         hist = histories_of(cdir, list(df["run"]), [])
         an = analyse(df, hist)
+        label = spec.name + partial_note(len(df), len(make_plan(spec, "any").impacts))
         for n in an.numbers:
             if n.paper_key:
                 rows.append(_row(PAPER[n.paper_key].source.split(":")[0], n.quantity, n.paper_key, n.value, n.error,
-                                 spec.name))
+                                 label))
         for c in an.claims:
             rows.append({"figure": c.figure or "-", "quantity": c.claim, "paper": c.paper, "unit": "", "dem": c.simulation,
                          "error": math.nan, "tolerance": "", "pass": None if c.holds == "not tested" else c.holds == "yes",
-                         "role": "held-out", "campaign": spec.name, "key": c.claim})
+                         "role": "held-out", "campaign": label, "key": c.claim})
         for key, name, x_col, k, unit in T0_PREFACTORS:
             if base == name:
                 t0 = _t0_prefactor(an, x_col, k, unit)
                 if t0 is not None:
-                    rows.append(_row("Fig. 8", f"t_0 prefactor with the paper's exponent {k:g}", key, *t0, spec.name))
+                    rows.append(_row("Fig. 8", f"t_0 prefactor with the paper's exponent {k:g}", key, *t0, label))
         if base == "paper-steel-geff":
             f = an.fits.get("steel-sphere-2.0 g=9.81", {}).get("t0")
             if f is not None:
                 rows.append(_row("Fig. 8", "t_0 of steel R = 1.98 cm at g", "t0_steel_198_at_g", f["t0"], f.errors["t0"],
-                                 spec.name))
+                                 label))
     ratio = _container_ratio(frames, A)
     if ratio is not None:
         rows.append(_row("Fig. 5", "slope of d(v_c) above 2 m/s, 28 cm over 14.6 cm container", "container_slope_ratio",
@@ -380,6 +382,12 @@ def passes_by_error_only(r) -> bool:
     except (TypeError, ValueError):
         return False
     return math.isfinite(dem) and only_by_error(key, dem, err if math.isfinite(err) else 0.0)
+
+
+def partial_note(done: int, planned: int) -> str:
+    """What a row's campaign says when it was scored before all its impacts had run (a campaign still running, or
+    stopped): its numbers are of those runs only."""
+    return f" ({done} of {planned} impacts done)" if done < planned else ""
 
 
 def campaigns_to_score(df: pd.DataFrame) -> list[str]:
