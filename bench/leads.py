@@ -61,14 +61,10 @@ def bulk_rows(cal_root: Path, jobs: int, run: set[str]) -> list[dict]:
     from campaign.science.calibration import evaluate, load_calibration_spec
 
     rows = []
-    committed = benchlib.RESULTS / "leads.csv"
     for name, (contacts, _, source, cal_spec) in LEADS.items():
         spec = load_calibration_spec(cal_spec)
         if name not in run:  # reading never runs a test: the committed rows of the lead's bulk tests stand
-            if committed.exists():
-                old = pd.read_csv(committed)
-                cols = ["set", "kind", "quantity", "value", "sd", "n", "target", "tolerance", "source"]
-                rows += old[(old["set"] == name) & (old["kind"] == "bulk")][cols].to_dict("records")
+            rows += [r for t in spec.targets for r in _committed(name, "bulk", t.name)]
             continue
         got = evaluate(spec, [lead_point(spec, contacts)], list(SEEDS), cal_root, jobs)[0]
         for t in spec.targets:
@@ -114,12 +110,14 @@ def critical_packing_rows(cal_root: Path) -> list[dict]:
 
 
 def _committed(name: str, kind: str, quantity: str) -> list[dict]:
+    """The committed row of one set's quantity (bench/results/leads.csv), for what is not measured again here."""
     committed = benchlib.RESULTS / "leads.csv"
     if not committed.exists():
         return []
     old = pd.read_csv(committed)
-    old = old[(old["set"] == name) & (old["kind"] == kind) & (old["quantity"] == quantity)]
-    return old.dropna(axis=1, how="all").to_dict("records")
+    old = old[(old["set"] == name) & (old["kind"] == kind) & (old["quantity"] == quantity)].drop_duplicates("quantity")
+    cols = ["set", "kind", "quantity", "value", "sd", "n", "target", "tolerance", "source"]
+    return old[[c for c in cols if c in old.columns]].dropna(axis=1, how="all").to_dict("records")
 
 
 def relative_packing_rows(df: pd.DataFrame) -> list[dict]:

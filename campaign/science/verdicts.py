@@ -303,7 +303,7 @@ def _stop(an: Analysis, cases: pd.DataFrame):
         claim = astop_independence(before, col, other)
         if claim is not None:
             an.claim(f"at the same depth a_stop does not depend on the sphere's {what}",
-                     f"independent of {col} before saturation, d < 4.5 R ({fig})", claim["text"], claim["holds"], fig)
+                     f"independent of {col} before saturation, d < {THRESHOLDS['astop_saturation']:g} R ({fig})", claim["text"], claim["holds"], fig)
     # the paper's closing remark on Fig. 13(b), which the claim above contradicts: a_stop R / g collapses, a_stop ~ 1/R
     scaled = before.assign(a_stop=before.a_stop * before.R / before.g_eff)
     claim = astop_independence(scaled, "R", "rho_s", "a_stop R/g", "m")
