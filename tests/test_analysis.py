@@ -477,3 +477,30 @@ def test_a_campaign_scored_before_all_its_impacts_ran_says_so_in_every_row_and_s
     new = pd.DataFrame([_row("Fig. 6", "alpha", "disk_alpha", 0.03, 0.01, name)])
     got = merge(old, new, {"paper-fig6-disk"})  # the whole campaign scored again replaces its partial rows
     assert list(got["campaign"]) == [name] and list(got["dem"]) == [0.03]
+
+
+def test_a_series_is_of_the_one_variable_it_spans_so_the_steel_spheres_uneven_densities_still_make_a_radius_series():
+    from campaign.science.verdicts import analyse, series_of
+
+    R = np.array([0.0127, 0.0246, 0.0397])
+    steel = np.array([9673.0, 8515.0, 8009.0])  # Table II's masses over the spheres' volumes: ln spans 0.19
+    assert series_of({"R": R, "rho_s": steel, "g": np.full(3, 9.81)}) == "R"
+    assert series_of({"R": np.full(3, 0.019), "rho_s": steel * [1, 2, 5]}) == "rho_s"
+    assert series_of({"R": R, "rho_s": steel * [1, 2, 5]}) is None  # both vary: confounded
+    assert series_of({"R": np.array([0.019, 0.02, 0.021]), "rho_s": steel}) is None  # nothing spans enough
+    rows = []
+    for name, r, rho in zip(("s1", "s2", "s3"), R, steel):
+        m = rho * 4 / 3 * math.pi * r**3
+        t0 = 0.050 * math.sqrt(100 * r)  # Fig. 8(b): t_0 = 0.050 R^(1/2), R in cm
+        for v in (0.5, 1.5, 2.5, 3.5):
+            rows.append({"run": f"impact-{name}-{v:g}", "impactor": name, "shape": "sphere", "R": r, "m": m,
+                         "rho_s": rho, "rho_g": 1560.0, "material": "glass-beads", "container": "pvc-bucket", "v_c": v,
+                         "g_eff": 9.81, "seed": 1, "d": 0.0189 * v * math.sqrt(r / 0.0191) + 0.0185, "flags": "",
+                         "t_c": t0 * (1.2 if v < 1.5 else 1.0) * (1 + 0.002 * v), "a_peak": 30.0 * v**2,
+                         "a_stop": 20.0, "v_c_measured": v, "n_grains": 1000, "wall_time": 10.0})
+    an = analyse(pd.DataFrame(rows))
+    k = next(n for n in an.numbers if n.paper_key == "t0_vs_R_k")
+    assert k.value == pytest.approx(0.5, abs=0.02)
+    assert an.scalings["t0"]["label"] == "R"
+    assert any(n.paper_key == "slope_vs_R" for n in an.numbers)
+    assert not any(n.paper_key in ("t0_vs_ratio_k", "slope_vs_ratio") for n in an.numbers)

@@ -25,16 +25,17 @@ SCORED_BY = {
     "fig2_slope": ("fig2-bronze-depth",), "fig2_d0": ("fig2-bronze-depth",),
     "slope_vs_ratio": ("nylon-density-series",), "d0_vs_ratio": ("nylon-density-series",),
     "t0_vs_ratio_A": ("nylon-density-series",), "t0_vs_ratio_k": ("nylon-density-series",),
-    "slope_vs_R": ("steel-radius-series",), "d0_vs_R": ("steel-radius-series",),
-    "t0_vs_R_A": ("steel-radius-series",), "t0_vs_R_k": ("steel-radius-series",),
+    "slope_vs_R": ("steel-radius-series", "fig13-astop"), "d0_vs_R": ("steel-radius-series", "fig13-astop"),
+    "t0_vs_R_A": ("steel-radius-series", "fig13-astop"), "t0_vs_R_k": ("steel-radius-series", "fig13-astop"),
     "t0_vs_g_k": ("steel-geff-series",), "t0_steel_198_at_g": ("steel-geff-series",),
     "apeak_exponent": ("fig11-apeak", "fig2-bronze-depth"),
     "disk_alpha": ("fig6-disk",), "disk_Fz": ("fig6-disk",),
     "container_slope_ratio": ("fig5-container-14.6cm", "fig5-container-28cm"),
 }
-# the t_0 prefactors the paper prints, with its exponents: (paper key, spec name, x, exponent, x's unit factor)
-T0_PREFACTORS = (("t0_vs_ratio_A", "paper-nylon-density", "ratio", 0.25, 1.0),
-                 ("t0_vs_R_A", "paper-steel-radius", "R", 0.5, 100.0))  # Fig. 8(b): R in cm
+# the t_0 prefactors the paper prints, with its exponents: (paper key, the series (verdicts.series_of) it is of,
+# the cases' column, exponent, the column's unit factor)
+T0_PREFACTORS = (("t0_vs_ratio_A", "rho_s/rho_g", "ratio", 0.25, 1.0),
+                 ("t0_vs_R_A", "R", "R", 0.5, 100.0))  # Fig. 8(b): R in cm
 
 
 def paper_campaigns() -> list[str]:
@@ -173,8 +174,9 @@ def score(specs, root: Path, targets: tuple[str, ...] = ()) -> pd.DataFrame:
             rows.append({"figure": c.figure or "-", "quantity": c.claim, "paper": c.paper, "unit": "", "dem": c.simulation,
                          "error": math.nan, "tolerance": "", "pass": None if c.holds == "not tested" else c.holds == "yes",
                          "role": "held-out", "campaign": label, "key": c.claim})
-        for key, name, x_col, k, unit in T0_PREFACTORS:
-            if base == name:
+        series = an.scalings.get("t0", {}).get("label")
+        for key, of, x_col, k, unit in T0_PREFACTORS:
+            if series == of:
                 t0 = _t0_prefactor(an, x_col, k, unit)
                 if t0 is not None:
                     rows.append(_row("Fig. 8", f"t_0 prefactor with the paper's exponent {k:g}", key, *t0, label))

@@ -43,8 +43,9 @@ THRESHOLDS = {
     "disk_low_v": 0.3,  # m/s
     "disk_spread": 0.15,  # relative standard deviation of a disk's t_c above 1.5 m/s: a plateau
     "astop_saturation": 4.5,  # d/R: a_stop grows with d until here (Fig. 13), the range its independence claims use
-    "astop_vary": 0.3,  # ln(max/min) of R or rho_s a series must span for a_stop's independence of it to be tested
-    "astop_fixed": 0.2,  # ... while the other spans at most this (the paper: a_stop depends on neither)
+    "series_vary": 0.3,  # ln(max/min) a series' variable (R, rho_s, g_eff) must span for a scaling against it ...
+    "series_fixed": 0.2,  # ... while each other spans at most this (the catalogue's steel spheres, Table II's masses,
+    # span 0.19 in density from R = 1.27 to 3.97 cm, as the paper's own radius series does)
     "astop_resolve": 0.5,  # the change is resolved if twice its error is at most this fraction of the mean a_stop
 }
 
@@ -247,10 +248,11 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
         slope = np.array([f["slope"] for _, f, _ in fits])
         slope_e = np.array([f.errors["slope"] for _, f, _ in fits])
         d0 = np.clip(np.array([f["d0"] for _, f, _ in fits]), 1e-6, None)
-        same_R = np.ptp(R_vals) < 1e-3 * R_vals.mean()
-        x, label, keys = (ratio, "rho_s/rho_g", ("slope_vs_ratio", "d0_vs_ratio")) if same_R else \
-            (R_vals, "R", ("slope_vs_R", "d0_vs_R"))
-        if np.ptp(x) > 0:
+        g = np.array([r.g_eff for *_, r in fits])
+        label = series_of({"rho_s/rho_g": ratio, "R": R_vals, "g_eff": g})
+        x, keys = {"rho_s/rho_g": (ratio, ("slope_vs_ratio", "d0_vs_ratio")),
+                   "R": (R_vals, ("slope_vs_R", "d0_vs_R"))}.get(label, (None, ()))
+        if x is not None:
             fs = A.power_law_fit(x, slope, slope_e if np.all(np.isfinite(slope_e)) and np.all(slope_e > 0) else None)
             fd = A.power_law_fit(x, d0)
             an.scalings["depth"] = {"x": x, "label": label, "slope": slope, "d0": d0, "fs": fs, "fd": fd}
@@ -274,18 +276,17 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
         ratio = np.array([r.rho_s / r.rho_g for *_, r in t0s])
         R_vals = np.array([r.R for *_, r in t0s])
         g = np.array([r.g_eff for *_, r in t0s])
-        for x, label, key in ((ratio, "rho_s/rho_g", "t0_vs_ratio_k"), (R_vals, "R", "t0_vs_R_k"),
-                              (g, "g_eff", "t0_vs_g_k")):
-            others = [v for v in (ratio, R_vals, g) if v is not x]
-            if np.ptp(x) > 1e-9 * np.mean(x) and all(np.ptp(o) <= 1e-3 * np.mean(o) for o in others):
-                f = A.power_law_fit(x, t0)
-                an.number(f"exponent of t_0 against {label}", f["k"], f.errors["k"], "", key)
-                k_paper = PAPER[key].value
-                an.claim(f"t_0 ~ {label}^{k_paper:g}", f"{k_paper:g} (Fig. 8)",
-                         f"k = {_pm(f['k'], f.errors['k'])}" + by_error_note(key, f["k"], f.errors["k"]),
-                         "yes" if within(key, f["k"], f.errors["k"]) else "no", "Fig. 8")
+        label = series_of({"rho_s/rho_g": ratio, "R": R_vals, "g_eff": g})
+        if label is not None:
+            x, key = {"rho_s/rho_g": (ratio, "t0_vs_ratio_k"), "R": (R_vals, "t0_vs_R_k"), "g_eff": (g, "t0_vs_g_k")}[label]
+            f = A.power_law_fit(x, t0)
+            an.number(f"exponent of t_0 against {label}", f["k"], f.errors["k"], "", key)
+            k_paper = PAPER[key].value
+            an.claim(f"t_0 ~ {label}^{k_paper:g}", f"{k_paper:g} (Fig. 8)",
+                     f"k = {_pm(f['k'], f.errors['k'])}" + by_error_note(key, f["k"], f.errors["k"]),
+                     "yes" if within(key, f["k"], f.errors["k"]) else "no", "Fig. 8")
         fk = A.t0_collapse_fit(t0, ratio, R_vals, g)
-        an.scalings["t0"] = {"t0": t0, "x": ratio**0.25 * np.sqrt(R_vals / g), "fk": fk}
+        an.scalings["t0"] = {"t0": t0, "x": ratio**0.25 * np.sqrt(R_vals / g), "fk": fk, "label": label}
         an.number("K of t_0 = K (rho_s/rho_g)^(1/4) sqrt(R/g)", fk["K"], fk.errors["K"], "",
                   paper_text="~1.05 (from Fig. 8's prefactors)")
 
@@ -312,6 +313,17 @@ def _stop(an: Analysis, cases: pd.DataFrame):
                  "a R/g against d collapses the radii (Fig. 13(b))", claim["text"], claim["holds"], "Fig. 13(b)")
 
 
+def series_of(columns: dict) -> str | None:
+    """Which variable a series varies ({name: values}): the one whose ln(max/min) spans at least series_vary while
+    every other spans at most series_fixed; None if none does (or more than one). The one rule of every scaling
+    against R, rho_s/rho_g or g_eff (Figs. 3, 8, 13)."""
+    spans = {k: float(np.log(np.max(v) / np.min(v))) for k, v in columns.items() if len(v) and np.min(v) > 0}
+    varied = [k for k, s in spans.items() if s >= THRESHOLDS["series_vary"]]
+    if len(varied) != 1 or any(s > THRESHOLDS["series_fixed"] for k, s in spans.items() if k != varied[0]):
+        return None
+    return varied[0]
+
+
 def astop_independence(cases: pd.DataFrame, col: str, other: str, label: str = "a_stop", unit: str = "m/s^2"
                        ) -> dict | None:
     """Fig. 13's claims that a_stop depends on depth alone, not on the sphere's radius or density: a_stop = s d + c +
@@ -320,10 +332,10 @@ def astop_independence(cases: pd.DataFrame, col: str, other: str, label: str = "
     tell (then untested)."""
     if len(cases) < 5:
         return None
-    x, y = cases[col].to_numpy(float), cases[other].to_numpy(float)
-    span, fixed = np.log(x.max() / x.min()), np.log(y.max() / y.min())
-    if span < THRESHOLDS["astop_vary"] or fixed > THRESHOLDS["astop_fixed"]:
+    x = cases[col].to_numpy(float)
+    if series_of({col: x, other: cases[other].to_numpy(float)}) != col:
         return None
+    span = np.log(x.max() / x.min())
     f = A._linear_lsq(np.column_stack([cases.d, np.ones(len(cases)), np.log(x)]), cases.a_stop.to_numpy(float),
                       ["slope", "c", "b"])
     change, err, mean = f["b"] * span, f.errors["b"] * span, float(cases.a_stop.mean())
