@@ -504,3 +504,23 @@ def test_a_series_is_of_the_one_variable_it_spans_so_the_steel_spheres_uneven_de
     assert an.scalings["t0"]["label"] == "R"
     assert any(n.paper_key == "slope_vs_R" for n in an.numbers)
     assert not any(n.paper_key in ("t0_vs_ratio_k", "slope_vs_ratio") for n in an.numbers)
+
+
+def test_a_stops_growth_with_depth_is_tested_before_saturation_and_apart_from_the_spheres_radius():
+    from campaign.science.verdicts import astop_growth
+
+    rng = np.random.default_rng(5)
+    rows = []
+    for R in (0.0127, 0.0246, 0.0397):
+        for d_over_R in (1.0, 1.8, 2.6, 3.4):
+            d = d_over_R * R
+            rows.append({"R": R, "rho_s": 8000.0, "d": d, "shape": "sphere",
+                         "a_stop": 200 * d + 30 - 12 * math.log(R / 0.0127) + rng.normal(0, 0.3)})
+    cases = pd.DataFrame(rows)
+    got = astop_growth(cases)
+    assert got["holds"] == "yes" and "a series of R" in got["text"]
+    flat = cases.assign(a_stop=30 - 12 * np.log(cases.R / 0.0127) + rng.normal(0, 0.3, len(cases)))
+    assert astop_growth(flat)["holds"] == "no"  # resolved: no growth with d once R's share is apart
+    noisy = cases.assign(a_stop=cases.a_stop + rng.normal(0, 40, len(cases)))
+    assert astop_growth(noisy)["holds"] == "not tested"  # its error is too large to tell
+    assert astop_growth(cases.iloc[:2]) is None

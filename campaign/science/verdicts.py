@@ -293,13 +293,12 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
 
 def _stop(an: Analysis, cases: pd.DataFrame):
     ok = cases[np.isfinite(cases.a_stop) & np.isfinite(cases.d)]
-    if len(ok) >= 3:
-        f = A._linear_lsq(np.column_stack([ok.d, np.ones(len(ok))]), ok.a_stop.to_numpy(), ["slope", "c"])
-        an.claim("a_stop increases with the final depth d", "increases, ~linearly for R < d < 4.5 R (Fig. 13)",
-                 f"slope {_pm(f['slope'], f.errors['slope'])} (m/s^2)/m over {f.n} cases",
-                 "yes" if f.params["slope"] > 2 * max(f.errors["slope"], 0) else "no", "Fig. 13")
     spheres = ok[ok["shape"] == "sphere"] if "shape" in ok else ok
     before = spheres[spheres.d < THRESHOLDS["astop_saturation"] * spheres.R]
+    claim = astop_growth(before)
+    if claim is not None:
+        an.claim("a_stop increases with the final depth d",
+                 f"increases until d ~ {THRESHOLDS['astop_saturation']:g} R (Fig. 13)", claim["text"], claim["holds"], "Fig. 13")
     for col, other, what, fig in (("R", "rho_s", "radius", "Fig. 13(b)"), ("rho_s", "R", "density", "Fig. 13(a)")):
         claim = astop_independence(before, col, other)
         if claim is not None:
@@ -322,6 +321,33 @@ def series_of(columns: dict) -> str | None:
     if len(varied) != 1 or any(s > THRESHOLDS["series_fixed"] for k, s in spans.items() if k != varied[0]):
         return None
     return varied[0]
+
+
+def astop_growth(cases: pd.DataFrame) -> dict | None:
+    """Fig. 13's claim that a_stop grows with the final depth before saturation (the spheres' cases with d < 4.5 R):
+    a_stop = s d + c, plus b ln x where the cases are a series of x (``series_of``: R or rho_s, so that a dependence
+    on the sphere does not pass for one on d); the growth s (d_max - d_min) is resolved if beyond twice its error
+    ("yes", or "no" if negative), no growth if that error is small against the mean a_stop, else too uncertain."""
+    if len(cases) < 3 or np.ptp(cases.d) <= 0:
+        return None
+    x_name = series_of({c: cases[c].to_numpy(float) for c in ("R", "rho_s") if c in cases})
+    cols, names = [cases.d, np.ones(len(cases))], ["slope", "c"]
+    if x_name is not None:
+        cols.append(np.log(cases[x_name].to_numpy(float)))
+        names.append("b")
+    if len(cases) <= len(names):
+        return None
+    f = A._linear_lsq(np.column_stack(cols), cases.a_stop.to_numpy(float), names)
+    span = float(np.ptp(cases.d))
+    growth, err, mean = f["slope"] * span, f.errors["slope"] * span, float(cases.a_stop.mean())
+    text = (f"slope {_pm(f['slope'], f.errors['slope'])} (m/s^2)/m over {f.n} cases with d < "
+            f"{THRESHOLDS['astop_saturation']:g} R" + (f" (+ b ln {x_name}: a series of {x_name})" if x_name else "")
+            + f": {_pm(growth, err)} m/s^2 across d {100 * cases.d.min():.2g}-{100 * cases.d.max():.2g} cm")
+    if np.isfinite(err) and abs(growth) > 2 * err:
+        return {"text": text, "holds": "yes" if growth > 0 else "no"}
+    if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
+        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    return {"text": text + ": no growth", "holds": "no"}
 
 
 def astop_independence(cases: pd.DataFrame, col: str, other: str, label: str = "a_stop", unit: str = "m/s^2"
