@@ -524,3 +524,18 @@ def test_a_stops_growth_with_depth_is_tested_before_saturation_and_apart_from_th
     noisy = cases.assign(a_stop=cases.a_stop + rng.normal(0, 40, len(cases)))
     assert astop_growth(noisy)["holds"] == "not tested"  # its error is too large to tell
     assert astop_growth(cases.iloc[:2]) is None
+
+
+def test_the_ambroso_trends_are_of_one_sphere_across_its_speeds_not_of_differences_between_spheres():
+    from campaign.science.profiles import per_sphere_trend
+
+    # each sphere's d1 grows with v_c, but the heavier sphere, tested at the lower speeds, has the longer d1:
+    # pooled, d1 would fall with v_c (Spearman < 0); within each sphere it grows
+    fits = [{"impactor": "light", "v_c": v, "d1": 0.01 + 0.002 * v, "deviation": 10.0 + v} for v in (3.0, 4.0, 5.0)]
+    fits += [{"impactor": "heavy", "v_c": v, "d1": 0.05 + 0.002 * v, "deviation": 30.0 + v} for v in (1.0, 2.0, 3.0)]
+    got = per_sphere_trend(fits, "d1")
+    assert got["rho"] == pytest.approx(1.0) and "2 sphere(s)" in got["text"]
+    from scipy.stats import spearmanr
+
+    assert spearmanr([f["v_c"] for f in fits], [f["d1"] for f in fits]).statistic < 0  # what pooling would say
+    assert per_sphere_trend(fits[:2] + fits[3:5], "d1") is None  # no sphere at three speeds

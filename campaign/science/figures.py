@@ -240,6 +240,8 @@ def profiles_figure(an) -> Figure | None:
     fits = an.fits.get("_profiles") or []
     if not fits:
         return None
+    names = [f["impactor"] for f in fits]  # the paper's Fig. 10: one sphere at its speeds (the one with the most runs)
+    fits = [f for f in fits if f["impactor"] == max(set(names), key=names.count)]
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for f in fits:

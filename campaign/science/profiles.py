@@ -34,7 +34,7 @@ def ambroso_claims(an, runs, histories: dict) -> None:
     from .verdicts import THRESHOLDS
 
     fits = []
-    for s in series_for(runs, histories)[:12]:
+    for s in series_for(runs, histories):
         q = s["row"]
         if not math.isfinite(q["t_c"]):
             continue
@@ -52,20 +52,37 @@ def ambroso_claims(an, runs, histories: dict) -> None:
         fits.append({"run": q["run"], "v_c": q["v_c"], "impactor": q["impactor"], "t": tt, "a": a_s, "sel": sel,
                      "model": f.extra["model"], "deviation": f.extra["deviation_pct"], "d0": f["d0"], "d1": f["d1"]})
     an.fits["_profiles"] = fits
-    if len(fits) < 3:
-        return
+    for what, key, claim in (("deviation", "deviation", "the Ambroso model's deviation grows with v_c"),
+                             ("d1", "d1", "the Ambroso length d1 increases with v_c (not a constant as the model assumes)")):
+        trend = per_sphere_trend(fits, key)
+        if trend is not None:
+            an.claim(claim, "grows (Fig. 12, one sphere's fits at its speeds)", trend["text"],
+                     "yes" if trend["rho"] > THRESHOLDS["spearman"] else "no", "Fig. 12")
+
+
+def per_sphere_trend(fits: list[dict], key: str) -> dict | None:
+    """The paper's Fig. 12 trends are of one sphere's fits across its speeds (fixed mass): Spearman's rho of ``key``
+    against v_c within each impactor with at least three speeds, and their mean (spheres apart, so that a
+    difference between spheres does not pass for a trend with v_c)."""
     from scipy.stats import spearmanr
 
-    v = np.array([f["v_c"] for f in fits])
-    dev = np.array([f["deviation"] for f in fits])
-    d1 = np.array([f["d1"] for f in fits])
-    rho = float(spearmanr(v, dev).statistic)
-    an.claim("the Ambroso model's deviation grows with v_c", "grows (Fig. 12)",
-             f"Spearman rho = {rho:.2f} over {len(v)} runs; {dev.min():.0f}-{dev.max():.0f} %",
-             "yes" if rho > THRESHOLDS["spearman"] else "no", "Fig. 12")
-    rho1 = float(spearmanr(v, d1).statistic)
-    an.claim("the Ambroso length d1 increases with v_c (not a constant as the model assumes)", "increases (Fig. 12)",
-             f"Spearman rho = {rho1:.2f}", "yes" if rho1 > THRESHOLDS["spearman"] else "no", "Fig. 12")
+    per = {}
+    for f in fits:
+        per.setdefault(f["impactor"], []).append(f)
+    rhos = {}
+    for name, fs in per.items():
+        v = np.array([f["v_c"] for f in fs])
+        if len(np.unique(v)) >= 3:
+            rhos[name] = (float(spearmanr(v, [f[key] for f in fs]).statistic), len(fs))
+    if not rhos:
+        return None
+    mean = float(np.mean([r for r, _ in rhos.values()]))
+    vals = np.array([f[key] for f in fits])
+    unit = " %" if key == "deviation" else " m"
+    span = f"{vals.min():.0f}-{vals.max():.0f}{unit}" if key == "deviation" else f"{vals.min():.3g}-{vals.max():.3g}{unit}"
+    text = (f"Spearman rho within each sphere, mean {mean:.2f} over {len(rhos)} sphere(s) ("
+            + ", ".join(f"{n} {r:.2f}, {k} runs" for n, (r, k) in rhos.items()) + f"); {span}")
+    return {"rho": mean, "text": text}
 
 
 def force_law_numbers(an, runs, histories: dict) -> None:
