@@ -504,6 +504,8 @@ def test_a_series_is_of_the_one_variable_it_spans_so_the_steel_spheres_uneven_de
     assert an.scalings["t0"]["label"] == "R"
     assert any(n.paper_key == "slope_vs_R" for n in an.numbers)
     assert not any(n.paper_key in ("t0_vs_ratio_k", "slope_vs_ratio") for n in an.numbers)
+    two = analyse(pd.DataFrame([r for r in rows if r["impactor"] != "s3"]))  # through two points: no error, no test
+    assert not any(n.paper_key in ("t0_vs_R_k", "slope_vs_R") for n in two.numbers)
 
 
 def test_a_stops_growth_with_depth_is_tested_before_saturation_and_apart_from_the_spheres_radius():

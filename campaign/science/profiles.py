@@ -34,7 +34,8 @@ def ambroso_claims(an, runs, histories: dict) -> None:
     from .verdicts import THRESHOLDS
 
     fits = []
-    for s in series_for(runs, histories):
+    spheres = runs[runs["shape"] == "sphere"] if "shape" in runs else runs  # the model and Figs. 10, 12 are of spheres
+    for s in series_for(spheres, histories):
         q = s["row"]
         if not math.isfinite(q["t_c"]):
             continue

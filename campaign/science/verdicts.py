@@ -50,6 +50,9 @@ THRESHOLDS = {
 }
 
 
+MIN_SERIES = 3  # impactors a power law across a series needs (through two it has no error: no scaling is tested)
+
+
 @dataclass
 class Number:
     quantity: str
@@ -242,7 +245,7 @@ def _peak(an: Analysis):
 
 def _scalings(an: Analysis, cases: pd.DataFrame):
     fits = [(g, info["depth"], cases[cases.group == g].iloc[0]) for g, info in an.fits.items() if "depth" in info]
-    if len(fits) >= 3:
+    if len(fits) >= MIN_SERIES:
         R_vals = np.array([r.R for *_, r in fits])
         ratio = np.array([r.rho_s / r.rho_g for *_, r in fits])
         slope = np.array([f["slope"] for _, f, _ in fits])
@@ -277,7 +280,7 @@ def _scalings(an: Analysis, cases: pd.DataFrame):
         R_vals = np.array([r.R for *_, r in t0s])
         g = np.array([r.g_eff for *_, r in t0s])
         label = series_of({"rho_s/rho_g": ratio, "R": R_vals, "g_eff": g})
-        if label is not None:
+        if label is not None and len(t0) >= MIN_SERIES:
             x, key = {"rho_s/rho_g": (ratio, "t0_vs_ratio_k"), "R": (R_vals, "t0_vs_R_k"), "g_eff": (g, "t0_vs_g_k")}[label]
             f = A.power_law_fit(x, t0)
             an.number(f"exponent of t_0 against {label}", f["k"], f.errors["k"], "", key)
