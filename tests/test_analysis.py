@@ -541,3 +541,18 @@ def test_the_ambroso_trends_are_of_one_sphere_across_its_speeds_not_of_differenc
 
     assert spearmanr([f["v_c"] for f in fits], [f["d1"] for f in fits]).statistic < 0  # what pooling would say
     assert per_sphere_trend(fits[:2] + fits[3:5], "d1") is None  # no sphere at three speeds
+
+
+def test_a_spheres_t_c_grows_below_the_plateau_only_if_beyond_twice_the_plateaus_own_scatter():
+    from campaign.science.verdicts import tc_growth
+
+    v = np.array([2.0, 3.0, 4.0, 5.0])
+    plateau = A.t0_plateau(v, np.array([0.060, 0.061, 0.059, 0.060]), 1.5)
+    assert tc_growth(np.array([0.075, 0.070]), plateau)["holds"] == "yes"
+    assert tc_growth(np.array([0.0605]), plateau)["holds"] == "no"  # within the scatter: no difference
+    assert "no difference" in tc_growth(np.array([0.0605]), plateau)["text"]
+    assert tc_growth(np.array([0.050]), plateau)["holds"] == "no"  # resolved, and shorter
+    noisy = A.t0_plateau(v, np.array([0.04, 0.08, 0.05, 0.07]), 1.5)
+    assert tc_growth(np.array([0.065]), noisy)["holds"] == "not tested"
+    one = A.t0_plateau(np.array([2.0]), np.array([0.06]), 1.5)
+    assert tc_growth(np.array([0.07]), one)["holds"] == "not tested"  # one plateau speed: no scatter to judge by

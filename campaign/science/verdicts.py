@@ -46,6 +46,7 @@ THRESHOLDS = {
     "series_vary": 0.3,  # ln(max/min) a series' variable (R, rho_s, g_eff) must span for a scaling against it ...
     "series_fixed": 0.2,  # ... while each other spans at most this (the catalogue's steel spheres, Table II's masses,
     # span 0.19 in density from R = 1.27 to 3.97 cm, as the paper's own radius series does)
+    "tc_resolve": 0.2,  # t_c's growth below 1.5 m/s is testable if twice its error is at most this fraction of t_0
     "astop_resolve": 0.5,  # the change is resolved if twice its error is at most this fraction of the mean a_stop
 }
 
@@ -217,11 +218,29 @@ def _collision_time(an: Analysis, cases: pd.DataFrame):
                  f"spread {100 * spread:.1f} % over {f.n} speeds" if ok else "one speed",
                  ("yes" if spread < THRESHOLDS["plateau_spread"] else "no") if ok else "not tested", "Fig. 7")
         low = cases[(cases.group == gname) & (cases.v_c < THRESHOLDS["plateau_v"]) & (cases["shape"] == "sphere")]
+        low = low[np.isfinite(low.t_c)]
         if len(low):
-            t_low = float(low.t_c.mean())
+            claim = tc_growth(low.t_c.to_numpy(float), f)
             an.claim(f"{gname}: t_c of a sphere grows as v_c falls below ~1.5 m/s", "increases (Fig. 7, unlike the disk)",
-                     f"t_c = {1000 * t_low:.1f} ms below 1.5 m/s vs t_0 = {1000 * f['t0']:.1f} ms",
-                     "yes" if t_low > f["t0"] else "no", "Fig. 7")
+                     claim["text"], claim["holds"], "Fig. 7")
+
+
+def tc_growth(t_low: np.ndarray, plateau) -> dict:
+    """Fig. 7's claim that a sphere's t_c grows below 1.5 m/s: the mean t_c of the speeds below against the plateau
+    t_0, the difference's error from the plateau's own case-to-case scatter (s sqrt(1/n_low + 1/n_plateau)); grows
+    if beyond twice that error, shrinks if below minus twice it, else no difference, unless twice the error exceeds
+    tc_resolve of t_0 (then too uncertain to tell)."""
+    t0, n_hi = plateau["t0"], plateau.n
+    s = float(np.std(plateau.residuals, ddof=1)) if n_hi > 1 else math.nan
+    diff = float(np.mean(t_low)) - t0
+    err = s * math.sqrt(1 / len(t_low) + 1 / n_hi) if math.isfinite(s) else math.nan
+    text = (f"t_c = {1000 * np.mean(t_low):.1f} ms below 1.5 m/s vs t_0 = {1000 * t0:.1f} ms: "
+            + (f"{1000 * diff:+.1f} +/- {1000 * err:.1f} ms" if math.isfinite(err) else f"{1000 * diff:+.1f} ms"))
+    if math.isfinite(err) and abs(diff) > 2 * err:
+        return {"text": text, "holds": "yes" if diff > 0 else "no"}
+    if not math.isfinite(err) or 2 * err > THRESHOLDS["tc_resolve"] * t0:
+        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    return {"text": text + ": no difference within the scatter", "holds": "no"}
 
 
 def _peak(an: Analysis):
