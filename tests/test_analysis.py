@@ -556,3 +556,12 @@ def test_a_spheres_t_c_grows_below_the_plateau_only_if_beyond_twice_the_plateaus
     assert tc_growth(np.array([0.065]), noisy)["holds"] == "not tested"
     one = A.t0_plateau(np.array([2.0]), np.array([0.06]), 1.5)
     assert tc_growth(np.array([0.07]), one)["holds"] == "not tested"  # one plateau speed: no scatter to judge by
+
+
+def test_the_deep_drag_offset_is_positive_only_where_each_mu_is_beyond_twice_its_error():
+    from campaign.science.profiles import offset_claim
+
+    assert offset_claim([(1.5, 2.8, 0.5), (2.0, 3.1, 0.6)])["holds"] == "yes"
+    assert offset_claim([(1.5, 2.8, 0.5), (2.0, -3.1, 0.6)])["holds"] == "no"
+    assert offset_claim([(1.5, 2.8, 0.5), (2.0, -0.6, 1.0)])["holds"] == "not tested"
+    assert offset_claim([(1.5, 2.8, math.nan)])["holds"] == "not tested"

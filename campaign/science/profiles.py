@@ -109,7 +109,19 @@ def force_law_numbers(an, runs, histories: dict) -> None:
                   paper_text="Fig. 18(b) (coefficients), bronze")
     deep = [zr for zr in used if zr >= 1.5]
     if deep:
-        mus = [f.params[f"mu@{zr:g}"] for zr in deep]
+        claim = offset_claim([(zr, f.params[f"mu@{zr:g}"], f.errors[f"mu@{zr:g}"]) for zr in deep])
         an.claim("deep in the bed the drag has a velocity-independent offset mu(z) m g > 0",
-                 "mu > 0, saturating (Fig. 18)", "mu = " + ", ".join(f"{m:.2f}" for m in mus),
-                 "yes" if all(m > 0 for m in mus) else "no", "Fig. 18")
+                 "mu > 0, saturating (Fig. 18)", claim["text"], claim["holds"], "Fig. 18")
+
+
+def offset_claim(mus: list[tuple[float, float, float]]) -> dict:
+    """Fig. 18's claim on the fitted offsets (z/R, mu, its error) deep in the bed: every mu positive beyond twice its
+    error ("yes"), any negative beyond it ("no"), else too uncertain to tell."""
+    text = "mu = " + ", ".join(f"{m:.2f} +/- {e:.2f} (z = {zr:g} R)" if math.isfinite(e) else f"{m:.2f} (z = {zr:g} R)"
+                               for zr, m, e in mus)
+    resolved = [math.isfinite(e) and abs(m) > 2 * e for _, m, e in mus]
+    if any(r and m < 0 for r, (_, m, _) in zip(resolved, mus)):
+        return {"text": text, "holds": "no"}
+    if all(resolved):
+        return {"text": text, "holds": "yes"}
+    return {"text": text + ": too uncertain to tell", "holds": "not tested"}
