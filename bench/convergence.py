@@ -215,15 +215,18 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
             continue
         late = value in ax.late
         spec = parse_spec(data, source="bench/convergence.py")
-        missing = spec.seeds if rerun else missing_seeds(ax, subject, value, spec, root)
-        if seeds is not None:
-            missing = [m for m in missing if m in seeds]
+        unmeasured = spec.seeds if rerun else missing_seeds(ax, subject, value, spec, root)
+        missing = [m for m in unmeasured if seeds is None or m in seeds]
+        later = sorted(set(unmeasured) - set(missing))  # not measured, not asked for now (--seeds)
         if not missing:
-            print(f"[{ax.name} {subject}] {value}: measured already", flush=True)
+            print(f"[{ax.name} {subject}] {value}: measured already"
+                  + (f" but seeds {later}, left for later" if later else ""), flush=True)
             continue
         if len(missing) < len(spec.seeds):  # a seed added to an axis runs alone, the others stand
-            print(f"[{ax.name} {subject}] {value}: seeds {sorted(set(spec.seeds) - set(missing))} measured "
-                  f"already, running {missing}", flush=True)
+            measured = sorted(set(spec.seeds) - set(unmeasured))
+            print(f"[{ax.name} {subject}] {value}: running seeds {missing}"
+                  + (f"; measured already {measured}" if measured else "")
+                  + (f"; left for later {later}" if later else ""), flush=True)
             spec = parse_spec({**data, "sweep": {**data["sweep"], "seed": list(missing)}}, source="bench/convergence.py")
         groups.setdefault((late, subject, ax.name), []).append(spec)
     for (late, subject, axis), specs in groups.items():
