@@ -53,8 +53,8 @@ def ambroso_claims(an, runs, histories: dict) -> None:
         fits.append({"run": q["run"], "v_c": q["v_c"], "impactor": q["impactor"], "t": tt, "a": a_s, "sel": sel,
                      "model": f.extra["model"], "deviation": f.extra["deviation_pct"], "d0": f["d0"], "d1": f["d1"]})
     an.fits["_profiles"] = fits
-    for what, key, claim in (("deviation", "deviation", "the Ambroso model's deviation grows with v_c"),
-                             ("d1", "d1", "the Ambroso length d1 increases with v_c (not a constant as the model assumes)")):
+    for key, claim in (("deviation", "the Ambroso model's deviation grows with v_c"),
+                       ("d1", "the Ambroso length d1 increases with v_c (not a constant as the model assumes)")):
         trend = per_sphere_trend(fits, key)
         if trend is not None:
             an.claim(claim, "grows (Fig. 12, one sphere's fits at its speeds)", trend["text"],
