@@ -117,6 +117,8 @@ def force_law_numbers(an, runs, histories: dict) -> None:
 def offset_claim(mus: list[tuple[float, float, float]]) -> dict:
     """Fig. 18's claim on the fitted offsets (z/R, mu, its error) deep in the bed: every mu positive beyond twice its
     error ("yes"), any negative beyond it ("no"), else too uncertain to tell."""
+    from .verdicts import UNCERTAIN
+
     text = "mu = " + ", ".join(f"{m:.2f} +/- {e:.2f} (z = {zr:g} R)" if math.isfinite(e) else f"{m:.2f} (z = {zr:g} R)"
                                for zr, m, e in mus)
     resolved = [math.isfinite(e) and abs(m) > 2 * e for _, m, e in mus]
@@ -124,4 +126,4 @@ def offset_claim(mus: list[tuple[float, float, float]]) -> dict:
         return {"text": text, "holds": "no"}
     if all(resolved):
         return {"text": text, "holds": "yes"}
-    return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    return {"text": text + UNCERTAIN, "holds": "not tested"}

@@ -236,10 +236,11 @@ def tc_growth(t_low: np.ndarray, plateau) -> dict:
     err = s * math.sqrt(1 / len(t_low) + 1 / n_hi) if math.isfinite(s) else math.nan
     text = (f"t_c = {1000 * np.mean(t_low):.1f} ms below 1.5 m/s vs t_0 = {1000 * t0:.1f} ms: "
             + (f"{1000 * diff:+.1f} +/- {1000 * err:.1f} ms" if math.isfinite(err) else f"{1000 * diff:+.1f} ms"))
-    if math.isfinite(err) and abs(diff) > 2 * err:
+    verdict = judged(diff, err, t0, THRESHOLDS["tc_resolve"])
+    if verdict == "resolved":
         return {"text": text, "holds": "yes" if diff > 0 else "no"}
-    if not math.isfinite(err) or 2 * err > THRESHOLDS["tc_resolve"] * t0:
-        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    if verdict == "uncertain":
+        return {"text": text + UNCERTAIN, "holds": "not tested"}
     return {"text": text + ": no difference within the scatter", "holds": "no"}
 
 
@@ -334,6 +335,20 @@ def _stop(an: Analysis, cases: pd.DataFrame):
                  "a R/g against d collapses the radii (Fig. 13(b))", claim["text"], claim["holds"], "Fig. 13(b)")
 
 
+def judged(change: float, err: float, scale: float, resolve: float) -> str:
+    """A measured change against its error: "resolved" if beyond twice it, "uncertain" if twice the error exceeds
+    ``resolve`` x ``scale`` (the change the claim is about could hide in it), else "none" (no change within the
+    scatter). The one judgement of the claims that a quantity changes (or does not)."""
+    if math.isfinite(err) and abs(change) > 2 * err:
+        return "resolved"
+    if not math.isfinite(err) or 2 * err > resolve * abs(scale):
+        return "uncertain"
+    return "none"
+
+
+UNCERTAIN = ": too uncertain to tell"
+
+
 def series_of(columns: dict) -> str | None:
     """Which variable a series varies ({name: values}): the one whose ln(max/min) spans at least series_vary while
     every other spans at most series_fixed; None if none does (or more than one). The one rule of every scaling
@@ -365,10 +380,11 @@ def astop_growth(cases: pd.DataFrame) -> dict | None:
     text = (f"slope {_pm(f['slope'], f.errors['slope'])} (m/s^2)/m over {f.n} cases with d < "
             f"{THRESHOLDS['astop_saturation']:g} R" + (f" (+ b ln {x_name}: a series of {x_name})" if x_name else "")
             + f": {_pm(growth, err)} m/s^2 across d {100 * cases.d.min():.2g}-{100 * cases.d.max():.2g} cm")
-    if np.isfinite(err) and abs(growth) > 2 * err:
+    verdict = judged(growth, err, mean, THRESHOLDS["astop_resolve"])
+    if verdict == "resolved":
         return {"text": text, "holds": "yes" if growth > 0 else "no"}
-    if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
-        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
+    if verdict == "uncertain":
+        return {"text": text + UNCERTAIN, "holds": "not tested"}
     return {"text": text + ": no growth", "holds": "no"}
 
 
@@ -389,11 +405,10 @@ def astop_independence(cases: pd.DataFrame, col: str, other: str, label: str = "
     change, err, mean = f["b"] * span, f.errors["b"] * span, float(cases.a_stop.mean())
     text = (f"change across {col} {x.min():.3g}-{x.max():.3g}: {_pm(change, err)} {unit} (mean {label} {mean:.3g} {unit}, "
             f"{f.n} cases, {label} = s d + c + b ln {col})")
-    if np.isfinite(err) and abs(change) > 2 * err:
-        return {"text": text, "holds": "no"}  # a dependence, resolved
-    if not np.isfinite(err) or 2 * err > THRESHOLDS["astop_resolve"] * abs(mean):
-        return {"text": text + ": too uncertain to tell", "holds": "not tested"}
-    return {"text": text, "holds": "yes"}
+    verdict = judged(change, err, mean, THRESHOLDS["astop_resolve"])
+    if verdict == "uncertain":
+        return {"text": text + UNCERTAIN, "holds": "not tested"}
+    return {"text": text, "holds": "no" if verdict == "resolved" else "yes"}  # resolved: a dependence
 
 
 def disk_claim(df: pd.DataFrame) -> dict | None:
