@@ -199,12 +199,15 @@ def test_a_campaign_s_beds_hold_no_case_in_a_bed_more_than_twice_its_own():
 
 def test_fast_impacts_run_stiffer_contacts_on_the_same_bed_unless_the_spec_states_the_modulus():
     from campaign.core.plan import make_plan
-    from campaign.core.scene import STIFFEN_ABOVE, impact_stiffening
+    from campaign.core.scene import STIFFEN_ABOVE, STIFFEN_ABOVE_WIDE, impact_stiffening
     from campaign.core.spec import parse_spec
 
     draft = FIDELITY["draft"]
     assert impact_stiffening(STIFFEN_ABOVE, draft) == 1.0
     assert impact_stiffening(2 * STIFFEN_ABOVE, draft) == pytest.approx(4.0)  # v_c^2 / E held
+    for wide in ("standard", "fine", "reference", "cluster"):  # wider, deeper beds overlap more: from 2 m/s
+        assert impact_stiffening(STIFFEN_ABOVE_WIDE, FIDELITY[wide]) == 1.0
+        assert impact_stiffening(3.0, FIDELITY[wide]) == pytest.approx((3.0 / STIFFEN_ABOVE_WIDE) ** 2)
     assert impact_stiffening(9.0, FIDELITY["tiny"]) == 1.0  # the test level keeps its modulus
     base = {"name": "s", "bed": {"material": "glass-beads", "container": "pvc-bucket", "share_ratio": 1e12},
             "sweep": {"impactor": ["bronze-sphere-1.9"], "v_c": [STIFFEN_ABOVE, 5.0]}}

@@ -31,6 +31,11 @@ G_EARTH = 9.81
 # (glass-beads, the demo) and 9.2 % (glass-beads-bulk) up to 3 m/s; above it they grow faster than Hertz's
 # v^0.8: 10.2 / 12.7 % (glass-beads) and 10.7 / 20.3 % (glass-beads-bulk) at 4 / 5 m/s.
 STIFFEN_ABOVE = 3.0
+# The wider and deeper beds of standard and above overlap more at a speed (the ladder, Fig. 2's sphere into
+# glass-beads at standard, 2e8 Pa, seeds 1 / 2): 8.8 / 4.3 % at 1 m/s, 12.6 / 5.4 % at 2, 16.0 / 9.6 % at 3 m/s
+# (flagged), against draft's 3.7 / 3.3, 6.4 / 5.4, 7.5 / 8.2 %; so they stiffen from 2 m/s ((3/2)^2 = 2.25x
+# at 3 m/s: ~E^(-0.42) brings 16.0 % to ~11 %).
+STIFFEN_ABOVE_WIDE = 2.0
 
 
 @dataclass(frozen=True)
@@ -84,7 +89,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
             description="workstation level: draft's grains (R/d = 4.5) and time step in the domain the convergence study priced within ~2 % in d: wall at 4.5R and 0.9 x the predicted depth, bottom 3R below it",
             wall_depth_factor=0.9,
-            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE_WIDE,
         ),
         Fidelity(
             name="fine", r_over_d=6.0, n_size_bins=6, wall_factor=4.5, bottom_factor=3.0,
@@ -92,7 +97,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.015, rest_speed_fraction=0.02,
             description="standard's domain with finer grains (R/d = 6, an axis that does not converge in reach): wall at 4.5R and 0.9 x the predicted depth, bottom 3R, dt = 0.15 T_min",
             wall_depth_factor=0.9,
-            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE_WIDE,
         ),
         Fidelity(
             name="reference", r_over_d=6.5, n_size_bins=6, wall_factor=5.0, bottom_factor=3.0,
@@ -100,7 +105,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.0, rest_time=0.02, rest_speed_fraction=0.02,
             description="the finest level that runs on 2 cores (~250k grains); not the converged reference scene of bench/convergence.py",
             wall_depth_factor=1.0,
-            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE_WIDE,
         ),
         Fidelity(
             name="cluster", r_over_d=9.0, n_size_bins=6, wall_factor=6.0, bottom_factor=3.5,
@@ -108,7 +113,7 @@ FIDELITY: dict[str, Fidelity] = {
             duration_factor=3.5, rest_time=0.02, rest_speed_fraction=0.02,
             description="cluster level: R/d = 9, wall at 6R, bottom 3.5R, dt = 0.1 T_min (~1M grains)",
             wall_depth_factor=1.0,
-            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE,
+            youngs_modulus=2e8, stiffen_above=STIFFEN_ABOVE_WIDE,
         ),
     ]
 }
