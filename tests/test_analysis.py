@@ -526,6 +526,13 @@ def test_a_stops_growth_with_depth_is_tested_before_saturation_and_apart_from_th
     noisy = cases.assign(a_stop=cases.a_stop + rng.normal(0, 40, len(cases)))
     assert astop_growth(noisy)["holds"] == "not tested"  # its error is too large to tell
     assert astop_growth(cases.iloc[:2]) is None
+    # an effective-gravity series: a_stop follows g_eff while d grows as g_eff falls; pooled, a_stop would fall with d
+    g = np.array([9.81, 4.905, 2.4525, 0.981])
+    by_g = pd.DataFrame({"R": 0.0198, "rho_s": 7800.0, "g_eff": g, "shape": "sphere", "d": 0.06 * (9.81 / g) ** 0.3,
+                         "a_stop": 2.5 * g})
+    got = astop_growth(by_g)
+    assert "a series of g_eff" in got["text"] and got["holds"] != "no"
+    assert astop_growth(by_g.iloc[:3]) is None  # three cases, three coefficients: nothing left to judge
 
 
 def test_the_ambroso_trends_are_of_one_sphere_across_its_speeds_not_of_differences_between_spheres():

@@ -362,12 +362,13 @@ def series_of(columns: dict) -> str | None:
 
 def astop_growth(cases: pd.DataFrame) -> dict | None:
     """Fig. 13's claim that a_stop grows with the final depth before saturation (the spheres' cases with d < 4.5 R):
-    a_stop = s d + c, plus b ln x where the cases are a series of x (``series_of``: R or rho_s, so that a dependence
-    on the sphere does not pass for one on d); the growth s (d_max - d_min) is resolved if beyond twice its error
-    ("yes", or "no" if negative), no growth if that error is small against the mean a_stop, else too uncertain."""
+    a_stop = s d + c, plus b ln x where the cases are a series of x (``series_of``: R, rho_s or g_eff, so that a
+    dependence on the sphere or on gravity does not pass for one on d); the growth s (d_max - d_min) is resolved if
+    beyond twice its error ("yes", or "no" if negative), no growth if that error is small against the mean a_stop,
+    else too uncertain; None with no more cases than coefficients."""
     if len(cases) < 3 or np.ptp(cases.d) <= 0:
         return None
-    x_name = series_of({c: cases[c].to_numpy(float) for c in ("R", "rho_s") if c in cases})
+    x_name = series_of({c: cases[c].to_numpy(float) for c in ("R", "rho_s", "g_eff") if c in cases})
     cols, names = [cases.d, np.ones(len(cases))], ["slope", "c"]
     if x_name is not None:
         cols.append(np.log(cases[x_name].to_numpy(float)))
