@@ -48,3 +48,40 @@ def test_not_settled_marker_and_disk_full():
 def test_scan_warnings_on_clean_text():
     assert scan_warnings("Dangerous builds = 0\n") == []
     assert scan_warnings("Dangerous builds = 3\n")[0].startswith("dangerous-builds")
+
+
+def test_a_starved_or_suspended_run_is_not_a_hang_while_a_stalled_one_is():
+    from campaign.execution.runner import STARVED_CPU_SHARE, stall_advance
+
+    assert stall_advance(1.0, 0.02, True) == 0.0  # runnable (or stopped), ~2 % of a core: starved, the clock stands
+    assert stall_advance(1.0, 0.9, True) == 1.0  # spinning without output: counts
+    assert stall_advance(1.0, 0.0, False) == 1.0  # asleep without output: counts
+    assert stall_advance(2.0, STARVED_CPU_SHARE * 2.0, True) == 2.0
+
+
+def test_a_run_suspended_longer_than_the_hang_timeout_completes(tmp_path):
+    """SIGSTOP (a Slurm suspend, a Ctrl-Z) for 3 s under a 1.5 s hang timeout: the run goes on after SIGCONT; a
+    process that sleeps without output under the same timeout is killed as a hang."""
+    import os
+    import signal
+    import sys
+    import threading
+    import time
+
+    from campaign.execution.runner import launch
+
+    script = "import time\nfor i in range(30):\n    print(i, flush=True)\n    t = time.time()\n    while time.time() - t < 0.1: pass\n"
+
+    def suspend(pid):
+        def later():
+            time.sleep(0.5)
+            os.killpg(pid, signal.SIGSTOP)
+            time.sleep(3.0)
+            os.killpg(pid, signal.SIGCONT)
+        threading.Thread(target=later, daemon=True).start()
+
+    rc, cls, wall = launch([sys.executable, "-c", script], tmp_path, 1.5, threading.Event(), on_start=suspend)
+    assert (rc, cls) == (0, None) and wall > 3.0
+    rc, cls, wall = launch([sys.executable, "-c", "import time; print('x', flush=True); time.sleep(30)"], tmp_path, 1.5,
+                           threading.Event())
+    assert cls == "hang" and wall < 10
