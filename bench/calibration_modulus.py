@@ -71,10 +71,10 @@ def main() -> int:
         rs = {r["youngs_modulus"]: r for r in rows if r["target"] == name}
         a, b = rs[moduli[0]], rs[moduli[-1]]
         se = np.hypot(*(((r["sd"] or 0.0) / np.sqrt(r["n"])) for r in (a, b)))
-        z = abs(b["mean"] - a["mean"]) / se if se > 0 else float("inf")
+        z = f"{abs(b['mean'] - a['mean']) / se:.1f}" if se > 0 else "- (one sample)"
         cells = " | ".join(f"{rs[E]['mean']:.4g}, {rs[E]['sd']:.2g}" if rs[E]["sd"] is not None else f"{rs[E]['mean']:.4g}"
                            for E in moduli)
-        lines.append(f"| {name} ({a['test']} {a['field']}) | {cells} | {b['mean'] - a['mean']:+.3g} | {z:.1f} | "
+        lines.append(f"| {name} ({a['test']} {a['field']}) | {cells} | {b['mean'] - a['mean']:+.3g} | {z} | "
                      f"{a['value']:g} +/- {a['tolerance']:g} |")
     benchlib.write_md(benchlib.RESULTS / "calibration_modulus.md",
                       "The calibrated beads' bulk tests at the impact levels' modulus", "\n".join(lines))
