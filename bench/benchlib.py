@@ -28,6 +28,13 @@ def runs_root(override: str | None = None) -> Path:
     return ROOT / "runs"
 
 
+def replicate_args(ap, seeds: str) -> None:
+    """The options of a bench that re-measures one point on replicate seeds: --seeds, --runs, --jobs."""
+    ap.add_argument("--seeds", default=seeds)
+    ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
+    ap.add_argument("--jobs", type=int, default=2)
+
+
 _PROVENANCE: dict | None = None
 
 

@@ -32,9 +32,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--moduli", default="2e8", help="the grains' DEM Young's modulus, Pa, beside the record's own "
                     "validation (its seeds, at the modulus it was calibrated at)")
-    ap.add_argument("--seeds", default="11,12,13")
-    ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
-    ap.add_argument("--jobs", type=int, default=2)
+    benchlib.replicate_args(ap, seeds="11,12,13")
     args = ap.parse_args()
     from campaign.science.calibration import evaluate, load_calibration_spec
 

@@ -33,9 +33,7 @@ SPEC = benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-bulk.toml"
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--widths", default="5,10", help="cylinder radii in mean grain diameters")
-    ap.add_argument("--seeds", default="11,12,13")
-    ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
-    ap.add_argument("--jobs", type=int, default=2)
+    benchlib.replicate_args(ap, seeds="11,12,13")
     args = ap.parse_args()
     from campaign.science.calibration import evaluate, load_calibration_spec
 
