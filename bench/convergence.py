@@ -124,21 +124,36 @@ def point_spec(subject: str, axis: Axis, value, grain_wall: float | None = None)
             "run": {"max_retries": 2, "hang_timeout": 3600.0}}
 
 
+def _token(value) -> str:
+    """A point's value as the command line and the file names write it: 9, 4.5, 5e9."""
+    return f"{float(value):g}".replace("e+0", "e").replace("e+", "e")
+
+
+def cluster_spec_path(axis: str, value, subject: str) -> Path:
+    """Where a point's cluster spec is written: bench/specs/convergence-<axis>-<value>[-<subject>].toml (the
+    sphere's points keep their names, another subject's say whose they are; 9, 12, 5e9, 4p5)."""
+    token = _token(value).replace(".", "p")
+    return benchlib.ROOT / "bench" / "specs" / (f"convergence-{axis}-{token}"
+                                                  + ("" if subject == "sphere" else f"-{subject}") + ".toml")
+
+
 def write_cluster_spec(axis: str, value: float, subject: str, grain_wall: float) -> Path:
-    """bench/specs/convergence-<axis>-<value>.toml: one point beyond this machine, with its plan's size."""
+    """bench/specs/convergence-<axis>-<value>[-<subject>].toml: one point beyond this machine, with its plan's
+    size."""
     from campaign.core.spec import parse_spec, spec_toml
     from campaign.execution.machine import Machine
     from campaign.execution.overview import plan_rows
 
     ax = AXES[axis]
     data = point_spec(subject, ax, value, grain_wall)
+    path = cluster_spec_path(axis, value, subject)
+    token = _token(value)
     rows, _, _ = plan_rows(parse_spec(data, source="bench/convergence.py"), benchlib.runs_root(None), Machine.from_env())
     core_h = sum(r["core_seconds"] for r in rows) / 3600
     beds = [r for r in rows if r["kind"] == "bed"]
-    name = f"convergence-{axis}-{value:g}".replace(".", "p")
-    path = benchlib.ROOT / "bench" / "specs" / f"{name}.toml"
-    header = (f"The {axis} axis of bench/convergence.py ({subject}) at {value:g}, beyond this machine: written by\n"
-              f"`.venv/bin/python bench/convergence.py --write-spec {axis}={value:g} --subject {subject}` (the study's\n"
+    name = path.stem
+    header = (f"The {axis} axis of bench/convergence.py ({subject}) at {token}, beyond this machine: written by\n"
+              f"`.venv/bin/python bench/convergence.py --write-spec {axis}={token} --subject {subject}` (the study's\n"
               f"point_spec, so its runs are the study's: same parameters, same case keys).  {len(beds)} bed(s) of up to\n"
               f"{max(r['grains'] for r in beds):,} grains; `campaign plan` estimates {core_h:.1f} core-hours at this\n"
               "machine's throughput (its estimates ran ~2x short on the paper campaigns here).  For a cluster:\n"
@@ -609,8 +624,10 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
         total += 0.0 if shared else core_h
         late = " (a late point)" if value in ax.late else ""
         seeds = f"{len(spec.seeds)} ({n_have} measured)" if n_have else f"{len(spec.seeds)}"
+        cluster = cluster_spec_path(ax.name, value, subject) if value != REAL else None
+        cluster = f"`{cluster.relative_to(benchlib.ROOT)}`" if cluster is not None and cluster.exists() else ""
         rows.append(f"| {subject} | {ax.name} | {value}{late} | {seeds} | {grains:,} | "
-                    + ("(the same runs as above)" if shared else f"{core_h:.1f}") + " |")
+                    + ("(the same runs as above)" if shared else f"{core_h:.1f}") + f" | {cluster} |")
     if not rows:
         return []
     return ["## Not measured yet\n",
@@ -618,9 +635,11 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
             "plan`'s cost model on this machine; "
             "run a subject's axis with `.venv/bin/python bench/convergence.py --run --subject S --study AXIS "
             "[--values V] [--seeds 1,2]`, or write a point for a cluster with `--write-spec AXIS=VALUE`):\n",
-            "| subject | axis | value | seeds | grains (largest bed) | core-hours |", "|---|---|---|---|---|---|",
+            "| subject | axis | value | seeds | grains (largest bed) | core-hours | cluster spec |",
+            "|---|---|---|---|---|---|---|",
             *rows, f"\nIn all {total:.0f} core-hours by the plan, ~{total / 2:.0f} hours on this machine's 2 cores (the "
-            "grain sizes beyond 6 and the late moduli are cluster points).\n"]
+            "grain sizes beyond 6 and the late moduli are cluster points, their specs written and committed, ready "
+            "to submit).\n"]
 
 
 def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | None = 4.5) -> str:

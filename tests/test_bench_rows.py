@@ -71,11 +71,16 @@ def test_the_cluster_specs_of_the_study_plan_the_study_s_own_runs():
 
     specs = sorted((benchlib.ROOT / "bench" / "specs").glob("convergence-*.toml"))
     assert specs
+    subjects = set()
     for path in specs:
-        axis, value = re.match(r"convergence-([a-z]+)-([0-9p]+)\.toml", path.name).groups()
-        value = float(value.replace("p", "."))
-        point = parse_spec(convergence.point_spec("sphere", convergence.AXES[axis], value, 4.5))
+        axis, value, subject = re.match(r"convergence-([a-z]+)-([0-9pe]+)(?:-([a-z]+))?\.toml", path.name).groups()
+        value, subject = float(value.replace("p", ".")), subject or "sphere"
+        subjects.add(subject)
+        assert convergence.cluster_spec_path(axis, value, subject) == path  # the name the study looks for
+        point = parse_spec(convergence.point_spec(subject, convergence.AXES[axis], value, 4.5))
         assert benchlib.planned_case_keys(load_spec(path)) == benchlib.planned_case_keys(point), path.name
+    assert subjects == set(convergence.SUBJECTS)
+    assert convergence.cluster_spec_path("modulus", 5e9, "disk").name == "convergence-modulus-5e9-disk.toml"
     from campaign.core.spec import spec_toml
     import tomllib
 
@@ -98,7 +103,9 @@ def test_a_point_short_of_its_seeds_is_listed_as_not_measured_and_priced_for_the
     unmeasured = "\n".join(convergence.missing_md(summ[summ.value != "1e-05"], 4.5))
 
     def cost(md):
-        return float(next(r for r in md.splitlines() if r.startswith("| sphere | settle | 1e-05 |")).split("|")[-2])
+        return float(next(r for r in md.splitlines() if r.startswith("| sphere | settle | 1e-05 |")).split("|")[-3])
 
     assert "| sphere | settle | 1e-05 | 3 |" in unmeasured
     assert len(ax.seeds) == 3 and abs(cost(text) - cost(unmeasured) / 3) <= 0.05 + 1e-9  # the one seed it lacks
+    beyond = "\n".join(convergence.missing_md(summ.iloc[0:0], 4.5))  # a cluster point names its committed spec
+    assert "| sphere | grains | 9.0 | 2 | 435,481 |" in beyond and "`bench/specs/convergence-grains-9.toml` |" in beyond
