@@ -277,20 +277,29 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: di
                  for q in QUANTITIES]
         lines.append(f"| {r.level} | {r.v_c:g} | " + " | ".join(cells) + f" | {100 * r.err_d_paper:+.0f} % |")
     candidates = [lv for lv in levels if lv != "reference"]
+
+    def cost_note(lv):  # its cost, its speed-up over the naive deck, and the cases its errors are over
+        speeds = sorted(agg[(agg.level == lv) & agg.err_d.notna()].v_c)
+        speed = f", {naive_cs / summary[lv][0]:.0f}x faster than the naive deck" if naive_cs else ""
+        return (f"{summary[lv][0]:.0f} core-s per case{speed} (its errors over "
+                f"{', '.join(f'{v:g}' for v in speeds)} m/s)")
+
     for stat, idx in (("median", 1), ("max", 2)):
         ok = [lv for lv in candidates if summary[lv][idx]["d"] <= 0.05 and summary[lv][idx]["t_c"] <= 0.05]
         if ok:
             lv = min(ok, key=lambda x: summary[x][0])
-            speed = f", {naive_cs / summary[lv][0]:.0f}x faster than the naive deck" if naive_cs else ""
             lines.append(f"\nCheapest level within 5 % of the reference in d and t_c ({stat} over the cases): **{lv}**, "
-                         f"{summary[lv][0]:.0f} core-s per case{speed}.")
-        else:
-            lines.append(f"\nNo level is within 5 % of the reference in d and t_c ({stat} over the cases).")
+                         f"{cost_note(lv)}.")
+        elif candidates:
+            lv = min(candidates, key=lambda x: max(summary[x][idx]["d"], summary[x][idx]["t_c"]))
+            lines.append(f"\nNo level is within 5 % of the reference in d and t_c ({stat} over the cases); the closest, "
+                         f"**{lv}** ({100 * summary[lv][idx]['d']:.1f} % in d, {100 * summary[lv][idx]['t_c']:.1f} % "
+                         f"in t_c), {cost_note(lv)}.")
     for q in ("d", "t_c"):  # each alone, median over the cases
         ok = [lv for lv in candidates if summary[lv][1][q] <= 0.05]
         best = min(ok, key=lambda x: summary[x][0]) if ok else None
         lines.append(f"\nIn {q} alone (median over the cases): " + (
-            f"cheapest within 5 % **{best}**, {summary[best][0]:.0f} core-s per case." if best else "no level within 5 %."))
+            f"cheapest within 5 % **{best}**, {cost_note(best)}." if best else "no level within 5 %."))
     if not held.empty:
         lines += ["", "**Multi-fidelity corrections** (draft -> reference, fitted at "
                   f"{', '.join(f'{v:g}' for v in TRAIN_V)} m/s, tested at the held-out "

@@ -109,3 +109,24 @@ def test_a_point_short_of_its_seeds_is_listed_as_not_measured_and_priced_for_the
     assert len(ax.seeds) == 3 and abs(cost(text) - cost(unmeasured) / 3) <= 0.05 + 1e-9  # the one seed it lacks
     beyond = "\n".join(convergence.missing_md(summ.iloc[0:0], 4.5))  # a cluster point names its committed spec
     assert "| sphere | grains | 9.0 | 2 | 435,481 |" in beyond and "`bench/specs/convergence-grains-9.toml` |" in beyond
+
+
+def test_the_ladder_states_its_cheapest_level_within_5_percent_or_the_closest_with_its_speed_up():
+    import json
+
+    import ladder
+
+    rows = pd.read_csv(ladder.RUN_ROWS)  # the committed runs' rows (real LIGGGHTS results)
+    naive = json.loads((benchlib.RESULTS / "naive.json").read_text())
+    agg = ladder.errors(rows)
+    text = ladder.report(agg, naive, pd.DataFrame(), None, rows)
+    statements = [line for line in text.splitlines() if "within 5 % of the reference in d and t_c" in line]
+    assert len(statements) == 2  # median and max over the cases
+    for line in statements:  # whichever it is, the level is named with its cost, speed-up and cases
+        assert "**" in line and "core-s per case" in line and "faster than the naive deck" in line, line
+        assert "its errors over" in line and "m/s)" in line, line
+    # a level within 5 % in both: named as the cheapest
+    good = agg.copy()
+    good.loc[good.level == "standard", ["err_d", "err_t_c"]] = 0.01
+    text = ladder.report(good, naive, pd.DataFrame(), None, rows)
+    assert "Cheapest level within 5 % of the reference in d and t_c (median over the cases): **standard**" in text
