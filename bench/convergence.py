@@ -406,7 +406,8 @@ def budget(summ: pd.DataFrame) -> pd.DataFrame:
             err = b[f"{q}_mean"] / conv - 1 if conv else math.nan
             se = abs(b[f"{q}_mean"] / conv) * math.hypot(_rel(b[f"{q}_se"], b[f"{q}_mean"]), _rel(conv_se, conv))
             rows.append({"study": name, "subject": subject, "v_c": v_c, "quantity": q, "draft": b[f"{q}_mean"],
-                         "converged": conv, "how": how, "error": err, "error_se": se})
+                         "converged": conv, "converged_se": conv_se, "how": how, "error": err, "error_se": se,
+                         "change_last": verdict(ax, s, q)["change_last"]})
     return pd.DataFrame(rows)
 
 
@@ -454,6 +455,37 @@ def budget_md(b: pd.DataFrame) -> list[str]:
                     total *= 1 + r.error
                     cells.append(f"{100 * r.error:+.1f} +/- {100 * r.error_se:.1f} %")
                 lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) + f" | {100 * (total - 1):+.1f} % |")
+        lines.append("")
+    return lines
+
+
+def converged_md(b: pd.DataFrame) -> list[str]:
+    """Each quantity's value converged along each axis (or, where it is not, the last point and its trend):
+    the study's answer, axis by axis, in the quantities' units."""
+    if b.empty:
+        return []
+    lines = ["## The converged value of each quantity, axis by axis\n",
+             "Per axis alone: the value where its last two points agree (c), the power law's q_inf through three "
+             "points (x), or, not converged in reach, the finest point measured and the change its last step made "
+             "(the trend: more of the axis moves the value that way), +/- the seeds' standard error. The error "
+             "each costs the base scene is the next section's.\n"]
+    marks = {"converged": "c", "extrapolated": "x"}
+    for subject, sb, studies in _by_subject(b):
+        lines += [f"**{subject}**\n", "| v_c | quantity | " + " | ".join(studies) + " |",
+                  "|" + "---|" * (len(studies) + 2)]
+        for v_c in sorted(set(sb.v_c)):
+            for q in QUANTITIES:
+                cells = []
+                for st in studies:
+                    r = sb[(sb.study == st) & (sb.v_c == v_c) & (sb.quantity == q)]
+                    if r.empty or not np.isfinite(r.iloc[0].converged):
+                        cells.append("-")
+                        continue
+                    r = r.iloc[0]
+                    se = f" +/- {fmt(q, r.converged_se).split()[0]}" if np.isfinite(r.converged_se) else ""
+                    mark = marks.get(r.how) or f"trend {100 * r.change_last:+.0f} % a step"
+                    cells.append(f"{fmt(q, r.converged)}{se} ({mark})")
+                lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
 
@@ -696,6 +728,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
             lines.append(f"\nCost per case (impact + its share of the bed): {cost}.\nFlags: {flags}.\n")
     lines += missing_md(summ, grain_wall)
     b = budget(summ)
+    lines += converged_md(b)
     lines += budget_md(b)
     b.to_csv(path_md.with_name("convergence_budget.csv"), index=False)
     lb = level_budget(summ)

@@ -130,3 +130,20 @@ def test_the_ladder_states_its_cheapest_level_within_5_percent_or_the_closest_wi
     good.loc[good.level == "standard", ["err_d", "err_t_c"]] = 0.01
     text = ladder.report(good, naive, pd.DataFrame(), None, rows)
     assert "Cheapest level within 5 % of the reference in d and t_c (median over the cases): **standard**" in text
+
+
+def test_the_convergence_report_names_each_quantity_s_converged_value_or_its_trend_on_every_axis():
+    import convergence
+
+    df = pd.read_csv(benchlib.RESULTS / "convergence.csv", dtype={"value": str})  # the committed rows (real runs)
+    b = convergence.budget(convergence.summarise(df))
+    text = "\n".join(convergence.converged_md(b))
+    for subject, sb, studies in convergence._by_subject(b):
+        assert f"**{subject}**" in text
+        rows = [r for r in text.split(f"**{subject}**")[1].split("**")[0].splitlines() if r.startswith("| ")][1:]
+        assert len(rows) == len(set(sb.v_c)) * len(convergence.QUANTITIES)  # every speed and quantity
+        for r in rows:  # every axis with two points says a value and how it was had
+            cells = r.strip("|").split("|")[2:]
+            assert len(cells) == len(studies)
+            assert all(c.strip() == "-" or c.strip().endswith(("(c)", "(x)", "a step)")) for c in cells), r
+    assert "(c)" in text and "a step)" in text
