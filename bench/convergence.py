@@ -440,23 +440,14 @@ def budget_md(b: pd.DataFrame) -> list[str]:
              "+/- its standard error from the seeds. 'all': the product of the (1 + error) of the axes, the "
              "combined error if the reductions are independent (each level's, measured against the reference "
              "scene, is the next section's and bench/results/ladder.md's).\n"]
-    for subject, sb, studies in _by_subject(b):
-        lines += [f"**{subject}**\n", "| v_c | quantity | " + " | ".join(studies) + " | all |",
-                  "|" + "---|" * (len(studies) + 3)]
-        for v_c in sorted(set(sb.v_c)):
-            for q in QUANTITIES:
-                cells, total = [], 1.0
-                for st in studies:
-                    r = sb[(sb.study == st) & (sb.v_c == v_c) & (sb.quantity == q)]
-                    if r.empty or not np.isfinite(r.iloc[0].error):
-                        cells.append("-")
-                        continue
-                    r = r.iloc[0]
-                    total *= 1 + r.error
-                    cells.append(f"{100 * r.error:+.1f} +/- {100 * r.error_se:.1f} %")
-                lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) + f" | {100 * (total - 1):+.1f} % |")
-        lines.append("")
-    return lines
+
+    def error(r):
+        return f"{100 * r.error:+.1f} +/- {100 * r.error_se:.1f} %" if np.isfinite(r.error) else None
+
+    def combined(rows):
+        return f"{100 * (float(np.prod([1 + r.error for r in rows])) - 1):+.1f} %"
+
+    return lines + _axes_table(b, error, combined)
 
 
 def converged_md(b: pd.DataFrame) -> list[str]:
@@ -470,22 +461,30 @@ def converged_md(b: pd.DataFrame) -> list[str]:
              "(the trend: more of the axis moves the value that way), +/- the seeds' standard error. The error "
              "each costs the base scene is the next section's.\n"]
     marks = {"converged": "c", "extrapolated": "x"}
+
+    def value(r):
+        if not np.isfinite(r.converged):
+            return None
+        se = f" +/- {fmt(r.quantity, r.converged_se).split()[0]}" if np.isfinite(r.converged_se) else ""
+        return f"{fmt(r.quantity, r.converged)}{se} ({marks.get(r.how) or f'trend {100 * r.change_last:+.0f} % a step'})"
+
+    return lines + _axes_table(b, value)
+
+
+def _axes_table(b: pd.DataFrame, cell, total=None) -> list[str]:
+    """The budget's rows as tables, one a subject: a row per speed and quantity, a column per axis; ``cell``
+    renders one axis' row (None: '-'), ``total`` (if given) a last column from the rows rendered."""
+    lines = []
     for subject, sb, studies in _by_subject(b):
-        lines += [f"**{subject}**\n", "| v_c | quantity | " + " | ".join(studies) + " |",
-                  "|" + "---|" * (len(studies) + 2)]
+        lines += [f"**{subject}**\n", "| v_c | quantity | " + " | ".join(studies) + (" | all |" if total else " |"),
+                  "|" + "---|" * (len(studies) + 2 + (total is not None))]
         for v_c in sorted(set(sb.v_c)):
             for q in QUANTITIES:
-                cells = []
-                for st in studies:
-                    r = sb[(sb.study == st) & (sb.v_c == v_c) & (sb.quantity == q)]
-                    if r.empty or not np.isfinite(r.iloc[0].converged):
-                        cells.append("-")
-                        continue
-                    r = r.iloc[0]
-                    se = f" +/- {fmt(q, r.converged_se).split()[0]}" if np.isfinite(r.converged_se) else ""
-                    mark = marks.get(r.how) or f"trend {100 * r.change_last:+.0f} % a step"
-                    cells.append(f"{fmt(q, r.converged)}{se} ({mark})")
-                lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) + " |")
+                found = [sb[(sb.study == st) & (sb.v_c == v_c) & (sb.quantity == q)] for st in studies]
+                rendered = [(f.iloc[0], cell(f.iloc[0])) if not f.empty else (None, None) for f in found]
+                cells = [c or "-" for _, c in rendered]
+                last = f" | {total([r for r, c in rendered if c])}" if total else ""
+                lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) + last + " |")
         lines.append("")
     return lines
 
