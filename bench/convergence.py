@@ -673,6 +673,22 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
             "to submit).\n"]
 
 
+# A point's replicate beds do the same work (the same grains, the same settling): their costs differ by far less
+# than this (1.1x for the disk's 9 R beds) unless the machine was shared while they ran.
+LOAD_RATIO = 1.5
+
+
+def cost_cell(rows: pd.DataFrame) -> str:
+    """A point's cost per case (the median over its rows) and its grains; where its replicate beds' costs differ by
+    more than LOAD_RATIO, says so with their range: the median was measured under load."""
+    text = f"{rows['core_s'].median():.0f} core-s, {int(rows['n_grains'].median())} grains"
+    beds = rows.drop_duplicates("seed")["bed_core_s"].dropna()
+    if len(beds) > 1 and beds.min() > 0 and beds.max() / beds.min() > LOAD_RATIO:
+        text += (f" (its beds took {beds.min():.0f} to {beds.max():.0f} core-s, {beds.max() / beds.min():.1f}x: "
+                 "measured under load, the least is nearest this machine's own cost)")
+    return text
+
+
 def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | None = 4.5) -> str:
     summ = summarise(df)
     lines = [benchlib.header("Convergence, one reduction at a time"),
@@ -720,8 +736,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
                         word += f"; extrapolated {fmt(q, e['q_inf'])} (p = {e['p']:.2g})"
                     lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) +
                                  f" | {100 * vd['change_last']:+.1f} % | {100 * vd['change_total']:+.1f} % | {word} |")
-            cost = " | ".join(f"{v}: {s[s.value == v]['core_s'].median():.0f} core-s, "
-                              f"{int(s[s.value == v]['n_grains'].median())} grains" for v in vals)
+            cost = " | ".join(f"{v}: {cost_cell(s[s.value == v])}" for v in vals)
             flags = "; ".join(f"{v}: {','.join(sorted(set(','.join(s[s.value == v]['flags']).split(',')) - {''})) or 'none'}"
                               for v in vals)
             lines.append(f"\nCost per case (impact + its share of the bed): {cost}.\nFlags: {flags}.\n")

@@ -147,3 +147,14 @@ def test_the_convergence_report_names_each_quantity_s_converged_value_or_its_tre
             assert len(cells) == len(studies)
             assert all(c.strip() == "-" or c.strip().endswith(("(c)", "(x)", "a step)")) for c in cells), r
     assert "(c)" in text and "a step)" in text
+
+
+def test_a_point_whose_replicate_beds_cost_very_differently_is_said_to_be_measured_under_load():
+    import convergence
+
+    rows = pd.DataFrame({"seed": [1, 1, 2, 2], "core_s": [100.0, 120.0, 110.0, 130.0], "n_grains": [21727] * 4,
+                         "bed_core_s": [384.0, 384.0, 410.0, 410.0]})
+    assert convergence.cost_cell(rows) == "115 core-s, 21727 grains"  # 1.07x: the seeds' own spread
+    loaded = rows.assign(bed_core_s=[384.0, 384.0, 1876.0, 1876.0])
+    text = convergence.cost_cell(loaded)
+    assert text.startswith("115 core-s, 21727 grains (its beds took 384 to 1876 core-s, 4.9x: measured under load")
