@@ -324,6 +324,9 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         row["n"] = len(g)
         row["core_s"] = float(g["core_s"].median())
         row["n_grains"] = int(g["n_grains"].median())
+        beds = g.drop_duplicates("seed")["bed_core_s"].to_numpy(float)  # one bed a seed, shared by its speeds
+        row["bed_core_s_min"], row["bed_core_s_max"] = (float(np.nanmin(beds)), float(np.nanmax(beds))) \
+            if np.isfinite(beds).any() else (math.nan, math.nan)
         row["flags"] = ",".join(sorted({f for fl in g["flags"] for f in str(fl).split(",") if f and f != "nan"}))
         for q in QUANTITIES:
             v = g[q].to_numpy(float)
@@ -673,18 +676,19 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
             "to submit).\n"]
 
 
-# A point's replicate beds do the same work (the same grains, the same settling): their costs differ by far less
-# than this (1.1x for the disk's 9 R beds) unless the machine was shared while they ran.
+# A point's replicate beds do nearly the same work: they settle within 1.04-1.15x of each other's steps (the disk's
+# 9 R beds in 29.5k / 31.8k steps, its real fills 53.4k / 54.5k, its 0.05 step's 142k / 142k), so their costs
+# differ by more than this only where the machine was shared while they ran.
 LOAD_RATIO = 1.5
 
 
-def cost_cell(rows: pd.DataFrame) -> str:
-    """A point's cost per case (the median over its rows) and its grains; where its replicate beds' costs differ by
-    more than LOAD_RATIO, says so with their range: the median was measured under load."""
-    text = f"{rows['core_s'].median():.0f} core-s, {int(rows['n_grains'].median())} grains"
-    beds = rows.drop_duplicates("seed")["bed_core_s"].dropna()
-    if len(beds) > 1 and beds.min() > 0 and beds.max() / beds.min() > LOAD_RATIO:
-        text += (f" (its beds took {beds.min():.0f} to {beds.max():.0f} core-s, {beds.max() / beds.min():.1f}x: "
+def cost_cell(summ: pd.DataFrame) -> str:
+    """A point's cost per case (the median over its speeds' rows of ``summarise``) and its grains; where its replicate
+    beds' costs differ by more than LOAD_RATIO, says so with their range: the median was measured under load."""
+    text = f"{summ['core_s'].median():.0f} core-s, {int(summ['n_grains'].median())} grains"
+    lo, hi = summ["bed_core_s_min"].min(), summ["bed_core_s_max"].max()
+    if lo > 0 and hi / lo > LOAD_RATIO:
+        text += (f" (its beds took {lo:.0f} to {hi:.0f} core-s, {hi / lo:.1f}x: "
                  "measured under load, the least is nearest this machine's own cost)")
     return text
 

@@ -152,9 +152,11 @@ def test_the_convergence_report_names_each_quantity_s_converged_value_or_its_tre
 def test_a_point_whose_replicate_beds_cost_very_differently_is_said_to_be_measured_under_load():
     import convergence
 
-    rows = pd.DataFrame({"seed": [1, 1, 2, 2], "core_s": [100.0, 120.0, 110.0, 130.0], "n_grains": [21727] * 4,
-                         "bed_core_s": [384.0, 384.0, 410.0, 410.0]})
-    assert convergence.cost_cell(rows) == "115 core-s, 21727 grains"  # 1.07x: the seeds' own spread
-    loaded = rows.assign(bed_core_s=[384.0, 384.0, 1876.0, 1876.0])
-    text = convergence.cost_cell(loaded)
-    assert text.startswith("115 core-s, 21727 grains (its beds took 384 to 1876 core-s, 4.9x: measured under load")
+    quantities = {q: [1.0, 1.1, 1.2, 1.3] for q in convergence.QUANTITIES}
+    rows = pd.DataFrame({"study": "timestep", "subject": "disk", "value": "0.1", "x": 0.1, "flags": "",
+                         "seed": [1, 2, 1, 2], "v_c": [0.3, 0.3, 2.5, 2.5], "core_s": [100.0, 110.0, 120.0, 130.0],
+                         "n_grains": 21727, "bed_core_s": [384.0, 410.0, 384.0, 410.0], **quantities})
+    assert convergence.cost_cell(convergence.summarise(rows)) == "115 core-s, 21727 grains"  # 1.07x: the seeds' own
+    loaded = convergence.summarise(rows.assign(bed_core_s=[384.0, 1876.0, 384.0, 1876.0]))
+    assert convergence.cost_cell(loaded).startswith(
+        "115 core-s, 21727 grains (its beds took 384 to 1876 core-s, 4.9x: measured under load")
