@@ -324,9 +324,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         row["n"] = len(g)
         row["core_s"] = float(g["core_s"].median())
         row["n_grains"] = int(g["n_grains"].median())
-        beds = g.drop_duplicates("seed")["bed_core_s"].to_numpy(float)  # one bed a seed, shared by its speeds
-        row["bed_core_s_min"], row["bed_core_s_max"] = (float(np.nanmin(beds)), float(np.nanmax(beds))) \
-            if np.isfinite(beds).any() else (math.nan, math.nan)
+        beds = g.drop_duplicates("seed")["bed_core_s"]  # one bed a seed, shared by its speeds (NaN: none known)
+        row["bed_core_s_min"], row["bed_core_s_max"] = float(beds.min()), float(beds.max())
         row["flags"] = ",".join(sorted({f for fl in g["flags"] for f in str(fl).split(",") if f and f != "nan"}))
         for q in QUANTITIES:
             v = g[q].to_numpy(float)
