@@ -683,12 +683,13 @@ LOAD_RATIO = 1.5
 
 def cost_cell(summ: pd.DataFrame) -> str:
     """A point's cost per case (the median over its speeds' rows of ``summarise``) and its grains; where its replicate
-    beds' costs differ by more than LOAD_RATIO, says so with their range: the median was measured under load."""
+    beds' costs differ by more than LOAD_RATIO, says so with their range: the median was measured under load, or on
+    more MPI ranks than one (a bed that runs alone takes 2 ranks, which cost more core-seconds for the same work)."""
     text = f"{summ['core_s'].median():.0f} core-s, {int(summ['n_grains'].median())} grains"
     lo, hi = summ["bed_core_s_min"].min(), summ["bed_core_s_max"].max()
     if lo > 0 and hi / lo > LOAD_RATIO:
         text += (f" (its beds took {lo:.0f} to {hi:.0f} core-s, {hi / lo:.1f}x: "
-                 "measured under load, the least is nearest this machine's own cost)")
+                 "measured under load or across MPI ranks, the least is nearest one rank's own cost)")
     return text
 
 
