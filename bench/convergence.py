@@ -677,7 +677,7 @@ def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
 
 # A point's replicate beds do nearly the same work: they settle within 1.04-1.15x of each other's steps (the disk's
 # 9 R beds in 29.5k / 31.8k steps, its real fills 53.4k / 54.5k, its 0.05 step's 142k / 142k), so their costs
-# differ by more than this only where the machine was shared while they ran.
+# differ by more than this only where the machine was shared while they ran, or a bed ran on 2 MPI ranks alone.
 LOAD_RATIO = 1.5
 
 
