@@ -145,6 +145,8 @@ def errors(df: pd.DataFrame) -> pd.DataFrame:
         n=("d", "count"), core_s=("core_s", "median"), grains=("n_grains", "median"),  # n: measured runs
         flags=("flags", lambda x: ",".join(sorted({f for v in x if isinstance(v, str) for f in v.split(",") if f})))
     ).reset_index()
+    cost = _here(df).groupby(["level", "v_c"]).core_s.median()  # one host's costs where it has any
+    agg["core_s"] = [cost.get((r.level, r.v_c), r.core_s) for _, r in agg.iterrows()]
     ref = agg[agg.level == "reference"].set_index("v_c")
     for q in QUANTITIES:
         agg[f"err_{q}"] = [r[f"{q}_mean"] / ref.loc[r.v_c, f"{q}_mean"] - 1 if r.v_c in ref.index else math.nan
@@ -155,6 +157,14 @@ def errors(df: pd.DataFrame) -> pd.DataFrame:
             else math.nan for _, r in agg.iterrows()]  # NaN: one seed on both sides, no scatter to say
     agg["err_d_paper"] = agg["d_mean"] / fig2_line(agg["v_c"]) - 1
     return agg
+
+
+def _here(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows collected from runs on this disk (a row kept from the committed record has no run folder, and
+    its costs are of the host that measured it): costs and throughputs are compared on one host where it can."""
+    if "run" not in df.columns:
+        return df.iloc[0:0]
+    return df[df["run"].notna() & (df["run"].astype(str) != "")]
 
 
 def _rel(se, v) -> float:
@@ -235,7 +245,9 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: di
              f"{int(agg.n.max())} replicate bed(s) each. Reference: the draft scene with {convergence.REFERENCE} (converged "
              "along each axis but the grain size, bench/results/convergence.md). Errors: level mean over seeds "
              "against the reference mean, +/- the combined standard error; 'paper' is d against Fig. 2's line "
-             "(0.0189 v_c + 0.0185). Cost: core-seconds per case, the impact and its share of the bed.\n",
+             "(0.0189 v_c + 0.0185). Cost: core-seconds per case, the impact and its share of the bed (the median "
+             "over the runs on this disk where a case has any, so that costs and their ratios are of one host; "
+             "kept rows' costs only where none is).\n",
              "The reference has run at " + ", ".join(
                  f"{v:g} m/s ({int(n)} seed{'s' if n > 1 else ''})" for v, n in
                  agg[agg.level == "reference"].set_index("v_c")["n"].items()) +
@@ -482,7 +494,8 @@ def main() -> int:
     if naive is None:
         from campaign.execution.machine import Machine
 
-        rate = float(df[df.level == "reference"].impact_psteps_per_core_s.median())
+        ref = df[df.level == "reference"]
+        rate = float((_here(ref) if len(_here(ref)) else ref).impact_psteps_per_core_s.median())
         naive = naive_estimate(Machine.from_env().version(), rate)
     df.to_csv(RUN_ROWS, index=False)
     agg = errors(df)

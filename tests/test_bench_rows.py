@@ -132,6 +132,21 @@ def test_the_ladder_states_its_cheapest_level_within_5_percent_or_the_closest_wi
     assert "Cheapest level within 5 % of the reference in d and t_c (median over the cases): **standard**" in text
 
 
+def test_the_ladder_costs_a_case_by_the_runs_on_this_disk_where_it_has_any():
+    import ladder
+
+    q = {"d": 0.02, "t_c": 0.05, "a_peak": 50.0, "a_stop": 10.0, "n_grains": 1000, "flags": ""}
+    rows = pd.DataFrame([  # a kept row (no run folder: another host) and one measured here, for the same case
+        {"level": "reference", "v_c": 1.0, "seed": 1, "run": None, "core_s": 2600.0, **q},
+        {"level": "reference", "v_c": 1.0, "seed": 2, "run": "impact-aaaa", "core_s": 5000.0, **q},
+        {"level": "reference", "v_c": 2.0, "seed": 1, "run": None, "core_s": 3000.0, **q},  # none here: the record's
+        {"level": "draft", "v_c": 1.0, "seed": 1, "run": "impact-bbbb", "core_s": 400.0, **q}])
+    agg = ladder.errors(rows).set_index(["level", "v_c"])
+    assert agg.loc[("reference", 1.0), "core_s"] == 5000.0 and agg.loc[("reference", 2.0), "core_s"] == 3000.0
+    assert agg.loc[("reference", 1.0), "n"] == 2  # the errors still use both seeds
+    assert agg.loc[("draft", 1.0), "core_s"] == 400.0
+
+
 def test_the_convergence_report_names_each_quantity_s_converged_value_or_its_trend_on_every_axis():
     import convergence
 
