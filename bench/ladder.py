@@ -495,7 +495,8 @@ def main() -> int:
         from campaign.execution.machine import Machine
 
         ref = df[df.level == "reference"]
-        rate = float((_here(ref) if len(_here(ref)) else ref).impact_psteps_per_core_s.median())
+        here = _here(ref)
+        rate = float((here if len(here) else ref).impact_psteps_per_core_s.median())
         naive = naive_estimate(Machine.from_env().version(), rate)
     df.to_csv(RUN_ROWS, index=False)
     agg = errors(df)
