@@ -19,15 +19,16 @@ from dataclasses import replace
 
 import benchlib
 
+from campaign.machine import Machine
+from campaign.model.spec import load_spec
+from campaign.plan import make_plan
+from campaign.read.cost import run_costs
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ratios", default="1e12,4,2,1.5,1")
     args = ap.parse_args()
-    from campaign.plan import make_plan
-    from campaign.model.spec import load_spec
-    from campaign.machine import Machine
-    from campaign.read.cost import run_costs
 
     ratios = [float(r) for r in args.ratios.split(",")]
     specs = sorted((benchlib.ROOT / "campaigns" / "paper").glob("*.toml")) + [benchlib.ROOT / "campaigns" / "demo.toml"]

@@ -8,6 +8,7 @@ virtual environment.  Long studies keep their runs outside the checkout: ``$CAMP
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import shlex
@@ -15,6 +16,18 @@ import socket
 import sys
 import time
 from pathlib import Path
+
+import pandas as pd
+
+from campaign.errors import SetupError
+from campaign.machine import Machine
+from campaign.model.spec import parse_spec
+from campaign.outputs.logstats import run_stats
+from campaign.plan import make_plan
+from campaign.read.cost import plan_cost
+from campaign.read.results import _key
+from campaign.run.local import run_campaign
+from campaign.rundir.identity import git_commit
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -70,10 +83,6 @@ def provenance() -> dict:
     """commit, LIGGGHTS version, host, command line and date: carried by every result row."""
     global _PROVENANCE
     if _PROVENANCE is None:
-        from campaign.errors import SetupError
-        from campaign.machine import Machine
-        from campaign.rundir.identity import git_commit
-
         try:
             version = Machine.from_env().version()
         except SetupError:
@@ -109,25 +118,17 @@ def header(title: str) -> str:
 
 def run_spec_dict(data: dict, root: Path, jobs: int, log=print, source: str = "bench") -> dict:
     """Run a spec given as a dict (resumable: what is done is skipped); returns the runner's summary."""
-    from campaign.machine import Machine
-    from campaign.run.local import run_campaign
-    from campaign.model.spec import parse_spec
-
     spec = parse_spec(data, source=source)
     return run_campaign(spec, root, Machine.from_env(), jobs=jobs, log=log)
 
 
 def cost_of(run_dir: Path) -> dict:
     """Core-seconds and particle-steps of a finished run, from LIGGGHTS' own loop timings."""
-    from campaign.outputs.logstats import run_stats
-
     return run_stats(run_dir)
 
 
 def write_csv(path: Path, rows: list[dict]) -> Path:
     """Result rows to CSV, each with the provenance columns (commit, liggghts, host, command, date)."""
-    import pandas as pd
-
     prov = provenance()
     pd.DataFrame([{**r, **prov} for r in rows]).to_csv(path, index=False)
     return path
@@ -144,17 +145,11 @@ def write_md(path: Path, title: str, body: str) -> Path:
 def case_key(impact_params, bed_params) -> str:
     """A short digest of what an impact is, whatever the LIGGGHTS version or machine that runs it: the
     impact's and its bed's parameters (``campaign.read.results``' key, by which results select runs)."""
-    import hashlib
-
-    from campaign.read.results import _key
-
     return hashlib.sha256(_key(impact_params.to_dict(), bed_params.to_dict()).encode()).hexdigest()[:16]
 
 
 def planned_case_keys(spec) -> dict[tuple[float, int], str]:
     """(v_c, seed) -> case_key of every impact a spec plans (one impactor and g_eff a spec, as a study's)."""
-    from campaign.plan import make_plan
-
     plan = make_plan(spec, "any")
     out = {}
     for b in plan.beds:
@@ -174,8 +169,6 @@ def keep_committed(fresh, committed_csv: Path, planned: dict[tuple, str], coords
     date).  A committed row stands for a case only if its ``case_key`` is the case's as planned now (the same
     impact and bed parameters); with ``legacy``, a row written before rows had keys stands for the case at
     its coordinates (valid only while the points' definitions are those that measured them)."""
-    import pandas as pd
-
     def coord(r):
         return tuple(round(float(r[c]), 6) if c == "v_c" else (int(r[c]) if c == "seed" else str(r[c]))
                      for c in coords)
@@ -203,10 +196,6 @@ def keep_committed(fresh, committed_csv: Path, planned: dict[tuple, str], coords
 
 def plan_core_hours(spec) -> tuple[float, int]:
     """(core-hours, largest bed's grains) of a spec by ``campaign plan``'s cost model."""
-    from campaign.machine import Machine
-    from campaign.plan import make_plan
-    from campaign.read.cost import plan_cost
-
     plan = make_plan(spec, "any")
     core_s = plan_cost(plan, Machine(), None, "any").core_seconds
     return core_s / 3600, max(b.params.n_grains_estimate for b in plan.beds)

@@ -25,6 +25,8 @@ import numpy as np
 
 import benchlib
 
+from campaign.run.calibrate import evaluate, load_calibration_spec
+
 RECORD = benchlib.ROOT / "campaign" / "core" / "calibrated" / "glass-beads-bulk.json"
 
 
@@ -34,7 +36,6 @@ def main() -> int:
                     "validation (its seeds, at the modulus it was calibrated at)")
     benchlib.replicate_args(ap, seeds="11,12,13")
     args = ap.parse_args()
-    from campaign.run.calibrate import evaluate, load_calibration_spec
 
     root = benchlib.runs_root(args.runs)
     record = json.loads(RECORD.read_text())

@@ -26,6 +26,8 @@ import numpy as np
 
 import benchlib
 
+from campaign.run.calibrate import evaluate, load_calibration_spec
+
 RECORD = benchlib.RESULTS / "calibration-glass-beads-bulk.json"
 SPEC = benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-bulk.toml"
 
@@ -35,7 +37,6 @@ def main() -> int:
     ap.add_argument("--widths", default="5,10", help="cylinder radii in mean grain diameters")
     benchlib.replicate_args(ap, seeds="11,12,13")
     args = ap.parse_args()
-    from campaign.run.calibrate import evaluate, load_calibration_spec
 
     root = benchlib.runs_root(args.runs)
     record = json.loads(RECORD.read_text())

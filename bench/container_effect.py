@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The container-size effect (the paper's Fig. 5): slope of d(v_c) above 2 m/s, 28 cm against 14.6 cm.
 
-    .venv/bin/python bench/container_effect.py
+    .venv/bin/python bench/container_effect.py [--runs DIR]
 
 Needs campaigns/paper/fig5-container-28cm.toml and -14.6cm.toml run (bench/paper_campaigns.py runs
 them); prints both fits and their ratio beside the paper's ~1.3 and writes bench/results/container.md.
@@ -9,16 +9,17 @@ them); prints both fits and their ratio beside the paper's ~1.3 and writes bench
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-import benchlib  # noqa: E402
+import numpy as np
+
+import benchlib
+
+import campaign
+from campaign.science.analysis import _linear_lsq
 
 ROOT = benchlib.ROOT
-
-import campaign  # noqa: E402
-from campaign.science.analysis import _linear_lsq  # noqa: E402
-
-import numpy as np  # noqa: E402
 
 
 def slope_above(df, v_min=2.0):
@@ -28,11 +29,14 @@ def slope_above(df, v_min=2.0):
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
+    root = benchlib.runs_root(ap.parse_args().runs)
     lines = ["| container | slope of d(v_c), v_c >= 2 m/s (s) | d at 5 m/s (cm) | flags |", "|---|---|---|---|"]
     fits = {}
     for tag in ("28cm", "14.6cm"):
         spec = ROOT / "campaigns" / "paper" / f"fig5-container-{tag}.toml"
-        df = campaign.results(spec)
+        df = campaign.results(spec, runs=root)
         if df.empty:
             print(f"{spec.name}: no results yet (run bench/paper_campaigns.py)")
             return 1

@@ -37,17 +37,27 @@ allow) and convergence.png.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
-import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 import benchlib
+
+import campaign
+from campaign.machine import Machine
+from campaign.model.catalog import CONTAINERS
+from campaign.model.scene import FIDELITY
+from campaign.model.spec import parse_spec, spec_toml
+from campaign.plan import Plan, make_plan
+from campaign.read.status import plan_rows
+from campaign.run.local import run_plan
+from campaign.rundir.store import read_meta
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
 BASE = {"r_over_d": 4.5, "wall_factor": 3.0, "bottom_factor": 2.0, "dt_fraction": 0.25, "settle_ke": 1e-4,
@@ -160,10 +170,6 @@ def cluster_spec_path(axis: str, value, subject: str) -> Path:
 def write_cluster_spec(axis: str, value: float, subject: str, grain_wall: float) -> Path:
     """bench/specs/convergence-<axis>-<value>[-<subject>].toml: one point beyond this machine, with its plan's
     size."""
-    from campaign.model.spec import parse_spec, spec_toml
-    from campaign.machine import Machine
-    from campaign.read.status import plan_rows
-
     ax = AXES[axis]
     data = point_spec(subject, ax, value, grain_wall)
     path = cluster_spec_path(axis, value, subject)
@@ -201,10 +207,6 @@ def points(studies, subjects, grain_wall, late: bool = True):
 def merged_plan(specs, version: str):
     """One plan of several specs of the same campaign (one folder): the executor then keeps every core
     busy across the points of an axis instead of idling at the end of each point."""
-    from dataclasses import replace
-
-    from campaign.plan import Plan, make_plan
-
     beds, impacts = [], []
     for spec in specs:
         plan = make_plan(spec, version)
@@ -222,8 +224,6 @@ def missing_seeds(ax, subject: str, value, spec, root: Path) -> list[int]:
     ``campaign.results`` selects runs by parameters, so a point run with an older template counts; the
     templates changed since the first points only in diagnostics, not in the dynamics) nor standing in the
     committed convergence.csv (a row of an earlier session whose case is planned unchanged, see ``collect``)."""
-    import campaign
-
     df = campaign.results(spec, root)
     done = {(round(float(v), 6), int(s)) for v, s in zip(df["v_c"], df["seed"])} if not df.empty else set()
     keys = benchlib.planned_case_keys(spec)
@@ -238,10 +238,6 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
     """Axis by axis (subject by subject), every point of an axis in one run of the executor; ``values``
     (numbers, or REAL) keeps only those points of the axes, ``seeds`` only those of a point's seeds (the
     rest for a later session: the report counts each point's seeds)."""
-    from campaign.model.spec import parse_spec
-    from campaign.machine import Machine
-    from campaign.run.local import run_plan
-
     machine = Machine.from_env()
     version = machine.version()
     groups: dict[tuple, list] = {}
@@ -276,9 +272,6 @@ def run(studies, subjects, root: Path, jobs: int, grain_wall: float, rerun: bool
 # ------------------------------------------------------------------ collect
 
 def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
-    import campaign
-    from campaign.model.spec import parse_spec
-
     prov = benchlib.provenance()
     rows = []
     planned = {}  # (study, subject, value, seed, v_c) -> case_key
@@ -309,8 +302,6 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
 
 
 def _bed_of(run_dir: Path) -> str:
-    from campaign.rundir.store import read_meta
-
     return read_meta(run_dir)["params"]["bed_dir"]
 
 
@@ -324,7 +315,6 @@ def _x(ax: Axis, value, row) -> float:
     """A number for the axis value (the real wall and fill as their multiple of R)."""
     if value != REAL:
         return float(value)
-    from campaign.model.catalog import CONTAINERS
 
     R = row["R"]
     base = _sizing_of_subject_r(R)
@@ -473,8 +463,6 @@ def _rel(se, v) -> float:
 
 def _base_x(ax: Axis, subject: str) -> float:
     if ax.level:
-        from campaign.model.scene import FIDELITY
-
         return float(getattr(FIDELITY[ax.level], ax.key))
     base = {"youngs_modulus": BASE_MODULUS}.get(ax.key, BASE.get(ax.key))
     return float(base)
@@ -567,9 +555,6 @@ LEVELS = ("tiny", "draft", "standard", "fine")
 def _sizing(subject: str, level: str | None = None):
     """{v_c: scene} of the subject's speeds: at a level as users run it (its beds shared by its rule), or
     (level None) in the study's base scene."""
-    from campaign.plan import make_plan
-    from campaign.model.spec import parse_spec
-
     if level is None:
         data = point_spec(subject, AXES["radius"], BASE["wall_factor"])
     else:
@@ -582,8 +567,6 @@ def level_x(level: str, ax: Axis, subject: str, v_c: float) -> float:
     """Where a fidelity level's case at v_c sits on an axis, in the axis' own unit: the radius as
     (bed radius - d_max) / R, the depth as (bed depth - the deepest predicted d of the subject) / R, both
     of the bed the case is run in at that level (shared beds are sized for their deepest member)."""
-    from campaign.model.scene import FIDELITY
-
     fid = FIDELITY[level]
     R = SUBJECTS[subject]["R"]
     sc = _sizing(subject, level)[v_c]
@@ -699,8 +682,6 @@ def fmt(q: str, v: float) -> str:
 def missing_md(summ: pd.DataFrame, grain_wall: float | None) -> list[str]:
     """The study's points that no row measures yet, with what each would cost here (the plan's estimate) and
     the command that runs it: what `covers every axis` still lacks, said rather than left out."""
-    from campaign.model.spec import parse_spec
-
     # seeds measured at a point: the fewest over its speeds (a point measured at every seed is left out)
     have = summ.groupby(["study", "subject", summ["value"].astype(str)])["n"].min().to_dict() if len(summ) else {}
     rows, seen, total = [], set(), 0.0

@@ -39,15 +39,17 @@ import sys
 import time
 from pathlib import Path
 
-import benchlib  # noqa: E402
+import numpy as np
+import pandas as pd
+
+import benchlib
+
+import campaign
+from campaign.model.spec import load_spec
+from campaign.rundir.layout import find_runs_root
+from campaign.science.verdicts import disk_claim
 
 ROOT = benchlib.ROOT
-
-import campaign  # noqa: E402
-from campaign.science.verdicts import disk_claim  # noqa: E402
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
 
 SPECS = ROOT / "bench" / "specs"
 VARIANTS = [
@@ -67,9 +69,6 @@ PAPER_ACROSS = 0.02 / 0.335e-3  # the disk's 2 cm face over the mean bead diamet
 def phases(spec_path: Path, run: str, mass: float, g: float) -> dict:
     """From a run's history: the time to lose half the speed (t50) and the mean contact force over
     weight from then to arrest (the bed's support while the disk creeps to rest)."""
-    from campaign.rundir.layout import find_runs_root
-    from campaign.model.spec import load_spec
-
     rd = find_runs_root(spec_path, None) / load_spec(spec_path).name / run
     h = np.loadtxt(rd / "history.txt")
     q = json.loads((rd / "result.json").read_text())["quantities"]
@@ -85,9 +84,6 @@ def phases(spec_path: Path, run: str, mass: float, g: float) -> dict:
 
 def bed_density(spec_path: Path, df: pd.DataFrame) -> float:
     """Bulk density of the bed the campaign's impacts (``df``, from campaign.results) restarted from."""
-    from campaign.rundir.layout import find_runs_root
-    from campaign.model.spec import load_spec
-
     root = find_runs_root(spec_path, None) / load_spec(spec_path).name
     run = json.loads((root / df.run.iloc[0] / "params.json").read_text())
     return float(json.loads((root / run["params"]["bed_dir"] / "bed.json").read_text())["bulk_density"])

@@ -35,11 +35,22 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import convergence
 import numpy as np
 import pandas as pd
 
 import benchlib
-import convergence
+
+import campaign
+from campaign.kinds import render
+from campaign.machine import Machine
+from campaign.model.paper import fig2_line
+from campaign.model.spec import parse_spec
+from campaign.plan import make_plan, spec_fidelity
+from campaign.run.local import run_plan
+from campaign.rundir.identity import Namer
+from campaign.rundir.store import read_meta, write_json
+from campaign.science.corrections import CORRECTIONS_DIR, apply, build
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
 LEVELS = ("tiny", "draft", "standard", "fine")
@@ -71,16 +82,11 @@ def level_spec(level: str, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> dict:
 
 
 def specs(levels, speeds=TRAIN_V + HELD_V, seeds=SEEDS):
-    from campaign.model.spec import parse_spec
-
     return {lv: parse_spec(level_spec(lv, speeds, seeds), source="bench/ladder.py") for lv in [*levels, "reference"]}
 
 
 def subset_is_part_of_whole(levels, speeds, seeds, version: str) -> list[str]:
     """The levels whose runs for ``speeds`` x ``seeds`` are not the runs of the whole ladder (their beds differ)."""
-    from campaign.rundir.identity import Namer
-    from campaign.plan import make_plan
-
     name_of = Namer(version)
     whole, part = specs(levels), specs(levels, speeds, seeds)
     differ = []
@@ -93,9 +99,6 @@ def subset_is_part_of_whole(levels, speeds, seeds, version: str) -> list[str]:
 
 
 def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS, reference: bool = True) -> None:
-    from campaign.machine import Machine
-    from campaign.run.local import run_plan
-
     machine = Machine.from_env()
     version = machine.version()
     for lv in subset_is_part_of_whole(levels, speeds, seeds, version):
@@ -111,9 +114,6 @@ def run(levels, root: Path, jobs: int, speeds=TRAIN_V + HELD_V, seeds=SEEDS, ref
 
 
 def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.DataFrame:
-    import campaign
-    from campaign.rundir.store import read_meta
-
     rows = []
     planned = {}  # (level, v_c, seed) -> case_key
     for lv, spec in specs(levels, speeds, seeds).items():
@@ -140,8 +140,6 @@ def collect(levels, root: Path, speeds=TRAIN_V + HELD_V, seeds=SEEDS) -> pd.Data
 
 def errors(df: pd.DataFrame) -> pd.DataFrame:
     """Per level and speed: the mean over seeds, its error against the reference's mean, and d against Fig. 2."""
-    from campaign.model.paper import fig2_line
-
     agg = df.groupby(["level", "v_c"]).agg(
         **{f"{q}_mean": (q, "mean") for q in QUANTITIES}, **{f"{q}_se": (q, lambda x: x.std(ddof=1) / math.sqrt(len(x))
                                                                          if len(x) > 1 else math.nan) for q in QUANTITIES},
@@ -176,9 +174,6 @@ def _rel(se, v) -> float:
 
 def corrections(df: pd.DataFrame, install: bool) -> tuple[dict | None, pd.DataFrame]:
     """Draft -> reference corrections from the training speeds, and their errors on the held-out ones."""
-    from campaign.science.corrections import CORRECTIONS_DIR, apply, build
-    from campaign.rundir.store import write_json
-
     draft, ref = df[df.level == "draft"].copy(), df[df.level == "reference"].copy()
     for frame in (draft, ref):
         frame["impactor"], frame["g_eff"] = IMPACTOR, 9.81
@@ -379,8 +374,6 @@ def _row_notes(rows) -> list[str]:
 
 def naive_params(version: str):
     """The reference's grains in the real, full PVC bucket, a fixed conservative step, no early stop."""
-    from campaign.plan import make_plan, spec_fidelity
-
     spec = specs(())["reference"]
     fid = spec_fidelity(spec)
     naive_fid = replace(fid, name="naive", wall_factor=1e6, wall_depth_factor=0.0, bottom_factor=1e6,
@@ -405,9 +398,6 @@ def naive_estimate(version: str, rate: float) -> dict:
 
 
 def run_naive(version: str, seconds: float, ranks: int, root: Path) -> dict:
-    from campaign.kinds import render
-    from campaign.machine import Machine
-
     plan, bed, steps_impact = naive_params(version)
     folder = root / "ladder-naive" / "bed-naive"
     folder.mkdir(parents=True, exist_ok=True)
@@ -536,8 +526,6 @@ def main() -> int:
         run(levels, root, args.jobs, speeds, seeds, reference=not args.levels_only)
     naive_path = benchlib.RESULTS / "naive.json"
     if args.naive_seconds > 0:
-        from campaign.machine import Machine
-
         naive_path.write_text(json.dumps(run_naive(Machine.from_env().version(), args.naive_seconds, 2, root), indent=1))
     naive = json.loads(naive_path.read_text()) if naive_path.exists() else None
     if naive and naive.get("of") != "reference":
@@ -547,8 +535,6 @@ def main() -> int:
         print("the reference scene has not run yet")
         return 1
     if naive is None:
-        from campaign.machine import Machine
-
         ref = df[df.level == "reference"]
         here = _here(ref)
         rate = float((here if len(here) else ref).impact_psteps_per_core_s.median())

@@ -25,6 +25,14 @@ import pandas as pd
 
 import benchlib
 
+import campaign
+from campaign.api import impact_dirs_of
+from campaign.model import catalog
+from campaign.model.spec import load_spec
+from campaign.run.calibrate import evaluate, load_calibration_spec, read_outputs
+from campaign.rundir.store import read_json
+from campaign.science.scorecard import paper_specs
+
 CAL_SPEC = benchlib.ROOT / "campaigns" / "calibration" / "glass-beads-bulk.toml"
 SEEDS = (11, 12)
 # the calibrated beads' own contacts (campaign/model/calibrated/glass-beads-bulk.json's best point)
@@ -57,9 +65,6 @@ def lead_point(spec, contacts: dict) -> list[float]:
 
 
 def bulk_rows(cal_root: Path, jobs: int, run: set[str]) -> list[dict]:
-    from campaign.model import catalog
-    from campaign.run.calibrate import evaluate, load_calibration_spec
-
     rows = []
     for name, (contacts, _, source, cal_spec) in LEADS.items():
         spec = load_calibration_spec(cal_spec)
@@ -88,9 +93,6 @@ def critical_packing_rows(cal_root: Path) -> list[dict]:
     """The shear cell's critical-state packing phi_cs of each set, read from the runs of its bulk tests (the same
     runs as its critical_friction row; nothing run): how dense a bed is against its own critical state is what
     Umbanhowar & Goldman (PRE 82, 010301, 2010) found impact to depend on."""
-    from campaign.model import catalog
-    from campaign.run.calibrate import load_calibration_spec, read_outputs
-
     cal = catalog.MATERIALS["glass-beads-bulk"].calibration
     points = [(name, load_calibration_spec(cs), None, list(SEEDS), contacts)
               for name, (contacts, _, _, cs) in LEADS.items()]
@@ -133,9 +135,6 @@ def relative_packing_rows(df: pd.DataFrame) -> list[dict]:
 
 def bed_packing(spec, root: Path) -> list[float]:
     """The packing fraction of each distinct bed the spec's done impacts ran in (bed.json's phi_bulk)."""
-    from campaign.api import impact_dirs_of
-    from campaign.rundir.store import read_json
-
     beds = {}
     for d in impact_dirs_of(spec, root):
         bed = (read_json(d / "params.json") or {}).get("params", {}).get("bed_dir")
@@ -157,11 +156,6 @@ def fig2_fit(df: pd.DataFrame) -> dict:
 
 
 def impact_rows(root: Path, jobs: int, run: set[str]) -> list[dict]:
-    import campaign
-    from campaign.model import catalog
-    from campaign.model.spec import load_spec
-    from campaign.science.scorecard import paper_specs
-
     rows = []
     sets = [(name, load_spec(benchlib.ROOT / lead[1])) for name, lead in LEADS.items()]
     cal = paper_specs("draft", material=catalog.MATERIALS["glass-beads-bulk"], only=("fig2-bronze-depth",))[0]

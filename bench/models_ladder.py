@@ -16,18 +16,22 @@ import argparse
 import math
 import statistics
 import sys
+import tempfile
 import time
+from pathlib import Path
 
-import benchlib  # noqa: E402
+import pandas as pd
+from ladder import LEVELS, NAME, specs
+
+import benchlib
+
+import campaign
+from campaign.read.results import collect, load_histories, write_hdf5
+from campaign.science import analysis as A
+from campaign.science import models as M
+from campaign.science.profiles import series_for
 
 ROOT = benchlib.ROOT
-
-import pandas as pd  # noqa: E402
-
-from campaign.science import analysis as A  # noqa: E402
-from campaign.science import models as M  # noqa: E402
-from campaign.read.results import collect, load_histories, write_hdf5  # noqa: E402
-from campaign.science.profiles import series_for  # noqa: E402
 
 QUANT = ("d", "t_c", "a_peak", "a_stop")
 
@@ -38,9 +42,6 @@ MIN_CASES = 4
 def finest_results(level: str | None, root, scratch):
     """(level, its done runs' rows, their histories) of the ladder level that answers; the HDF5 file of
     the histories is written to ``scratch`` (the runs' folder is only read)."""
-    import campaign
-    from ladder import LEVELS, NAME, specs
-
     cdir = root / NAME
     for lv in ([level] if level else ["reference", *reversed(LEVELS)]):
         if not cdir.is_dir():
@@ -71,8 +72,6 @@ def main() -> int:
     ap.add_argument("--level", default=None)
     ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
     args = ap.parse_args()
-    import tempfile
-    from pathlib import Path
 
     with tempfile.TemporaryDirectory() as scratch:
         level, df, hist = finest_results(args.level, benchlib.runs_root(args.runs), Path(scratch))

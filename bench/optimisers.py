@@ -28,9 +28,14 @@ import subprocess
 import sys
 import textwrap
 import time
+from dataclasses import replace
 from pathlib import Path
 
+import pandas as pd
+
 import benchlib
+
+from campaign.run.calibrate import calibrate, load_calibration_spec
 
 SPEC = benchlib.ROOT / "tests" / "fixtures" / "calibration" / "tiny.toml"
 
@@ -65,10 +70,6 @@ print(json.dumps({"wall_s": time.time() - t0, "history": data.results.to_numpy()
 
 
 def run_cma(spec, budget: int, popsize: int, root: Path, jobs: int) -> dict:
-    from dataclasses import replace
-
-    from campaign.run.calibrate import calibrate
-
     spec = replace(spec, budget=budget, popsize=popsize, name=spec.name + "-cma")
     t0 = time.time()
     record = calibrate(spec, root, jobs, log=lambda m: print(f"[cma] {m}", flush=True))
@@ -133,9 +134,7 @@ def main() -> int:
     except ImportError:
         print(textwrap.fill("ACCES is not installed: .venv/bin/pip install coexist==0.3.2 (the `acces` extra)"))
         return 2
-    import pandas as pd
 
-    from campaign.run.calibrate import load_calibration_spec
 
     spec = load_calibration_spec(args.spec)
     root = benchlib.runs_root(args.runs) / "optimisers"

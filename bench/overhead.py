@@ -27,10 +27,13 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
+
 import benchlib
 
 from campaign.kinds import kind_of, load_params
 from campaign.machine import Machine
+from campaign.model.spec import load_spec
 
 TINY = """name = "overhead"
 fidelity = "tiny"
@@ -106,8 +109,6 @@ def overhead_rows(work: Path, repeat: int) -> list[dict]:
 
 
 def efficiency_rows(spec: Path, work: Path, repeat: int) -> list[dict]:
-    from campaign.model.spec import load_spec
-
     name = load_spec(spec).name
     rows = []
     for k in range(repeat):
@@ -134,8 +135,6 @@ def main() -> int:
     ap.add_argument("--from-csv", action="store_true", help="only write overhead.md again from overhead.csv")
     args = ap.parse_args()
     if args.from_csv:
-        import pandas as pd
-
         rows = pd.read_csv(benchlib.RESULTS / "overhead.csv").to_dict("records")
         first = rows[0]
         text = report([{**r, "spec": "fig2-tiny" if r["spec"] == "DIR" else r["spec"]} for r in rows], args)

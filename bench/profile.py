@@ -39,6 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import pandas as pd
+
 import benchlib
 
 from campaign.kinds import kind_of
@@ -173,8 +175,6 @@ def main() -> int:
 
 
 def from_csv(args) -> int:
-    import pandas as pd
-
     df = pd.read_csv(benchlib.RESULTS / f"{args.out}.csv")
     rows = [{k: v for k, v in r.items() if k in ("repeat", "run", "variant", "ranks", "loop", "wall", "psteps",
                                                   "throughput", *PARTS)} for r in df.to_dict("records")]

@@ -28,6 +28,7 @@ import hashlib
 import json
 import math
 import sys
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +36,21 @@ import numpy as np
 import pandas as pd
 
 import benchlib
+
+import campaign
+from campaign.errors import SetupError
+from campaign.kinds import bulk_kinds, identify
+from campaign.kinds.bed import measure
+from campaign.machine import Machine
+from campaign.model import catalog
+from campaign.model.contacts import simulated_material
+from campaign.model.scene import FIDELITY
+from campaign.model.spec import parse_spec, spec_toml
+from campaign.outputs.post import read_history, smooth
+from campaign.plan import make_plan
+from campaign.run.calibrate import run_tests
+from campaign.rundir.identity import Namer, canonical_json, params_dict
+from campaign.rundir.store import read_json
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
 WITHIN = 2.0  # a difference within this many standard errors is no difference
@@ -92,11 +108,6 @@ BULK_TESTS = {"pile": ("angle_deg", "bulk_density"), "packing": ("phi_poured",),
 
 def bulk_params() -> list[tuple[str, float, int, object]]:
     """(test, mean diameter, seed, its parameters) of every bulk test of the comparison."""
-    from campaign.kinds import bulk_kinds
-    from campaign.model import catalog
-    from campaign.model.contacts import simulated_material
-    from campaign.model.scene import FIDELITY
-
     mat = simulated_material(catalog.MATERIALS["glass-beads"], FIDELITY[BULK_LEVEL], None, None)
     kinds = bulk_kinds()
     return [(test, d, seed, kinds[test].bulk.build(mat, seed, **({"d_mean": d})))
@@ -105,8 +116,6 @@ def bulk_params() -> list[tuple[str, float, int, object]]:
 
 def bulk_key(params) -> str:
     """A bulk test's case key: a short digest of its parameters, whatever the LIGGGHTS version that runs it."""
-    from campaign.rundir.identity import canonical_json, params_dict
-
     return hashlib.sha256(canonical_json(params_dict(params)).encode()).hexdigest()[:16]
 
 
@@ -121,12 +130,6 @@ def bulk_keys() -> dict[tuple, str]:
 def run_bulk(root: Path, jobs: int, execute: bool) -> pd.DataFrame:
     """Run (with ``execute``) what is not done, then read the bulk tests done on disk (reading writes nothing);
     one row a test, size and seed."""
-    from campaign.errors import SetupError
-    from campaign.kinds import bulk_kinds, identify
-    from campaign.machine import Machine
-    from campaign.rundir.store import read_json
-    from campaign.run.calibrate import run_tests
-
     tests = bulk_params()
     cdir = root / "refinement-bulk"
     if execute:  # what neither this disk nor the committed rows hold
@@ -180,8 +183,6 @@ def bulk_md(df: pd.DataFrame) -> str:
 
 def variant_spec(study: Study, variant: str) -> dict:
     """The spec (a dict) of one variant: the study's campaign with the variant's [scene] and the study's seeds."""
-    import tomllib
-
     data = tomllib.loads((benchlib.ROOT / study.spec).read_text())
     data["name"] = f"refinement-{study.name}-{variant}"
     data["fidelity"] = study.level or data["fidelity"]
@@ -207,8 +208,6 @@ def cluster_spec_path(study: str, variant: str) -> Path:
 def write_cluster_spec(study: Study, variant: str) -> Path:
     """bench/specs/refinement-<study>-<variant>.toml: a variant beyond this machine (its spec as the study plans it,
     so its runs are the study's: same parameters, same case keys), with its plan's size."""
-    from campaign.model.spec import parse_spec, spec_toml
-
     data = variant_spec(study, variant)
     core_h, grains = benchlib.plan_core_hours(parse_spec(data, source="bench/refinement.py"))
     path = cluster_spec_path(study.name, variant)
@@ -227,13 +226,6 @@ def run_rows(study: Study, variant: str, root: Path) -> tuple[list[dict], dict[t
     """(one row an impact of the variant done on disk, with its own cost and its bed's; the case key of every
     impact the variant plans, by (study, variant, v_c, seed)).  The cost columns travel with the row, so a report
     grown across sessions prices the rows whose run folders are gone as it prices those on disk."""
-    import campaign
-    from campaign.errors import SetupError
-    from campaign.machine import Machine
-    from campaign.model.spec import parse_spec
-    from campaign.plan import make_plan
-    from campaign.rundir.identity import Namer
-
     spec = parse_spec(variant_spec(study, variant), source=f"{study.name}/{variant}")
     planned = {(study.name, variant, v, seed): key for (v, seed), key in benchlib.planned_case_keys(spec).items()}
     try:
@@ -280,9 +272,6 @@ COORDS = ["study", "variant", "v_c", "seed"]
 def seeds_to_run(study: Study, variant: str, root: Path) -> list[int]:
     """The study's seeds of which the variant has a planned impact neither done on disk nor standing in the committed
     rows (a seed measured in an earlier session on another machine is not run again)."""
-    import campaign
-    from campaign.model.spec import parse_spec
-
     # the cases done on disk, read as results (not run_rows: its costs and force noise read every history)
     spec = parse_spec(variant_spec(study, variant), source=f"{study.name}/{variant}")
     planned = {(study.name, variant, v, seed): key for (v, seed), key in benchlib.planned_case_keys(spec).items()}
@@ -365,8 +354,6 @@ def costs_of(rows: pd.DataFrame, planned: dict[tuple, str]) -> pd.DataFrame:
 
 def bed_layering(rd: Path, params) -> dict:
     """The layering at the plane x = 0 of a bed whose bed.json predates it, measured on its dump (read only)."""
-    from campaign.kinds.bed import measure
-
     return measure(rd, params)["plane_layering"]
 
 
@@ -378,8 +365,6 @@ def force_noise(history: Path) -> float:
     deviation of F_z smoothed over 1 ms less F_z smoothed over 5 ms, over the mean of the latter.  A sector's force
     is 360 / sector times the force of a sector's contacts: its relative fluctuation sqrt(360 / sector) times the
     whole bed's if the sectors' fluctuations are independent, and the peak of a noisier signal is higher."""
-    from campaign.outputs.post import read_history, smooth
-
     f = read_history(history)["F_z"]
     f = f[f > 0.05 * f.max()]
     fine, coarse = smooth(f, NOISE_BANDS[0]), smooth(f, NOISE_BANDS[1])
@@ -459,8 +444,6 @@ def differences_md(cmp: pd.DataFrame, study: Study, reference: str) -> list[str]
 
 def to_measure(study: Study, sdf: pd.DataFrame) -> list[str]:
     """'variant seeds [...]: N core-hours' of every variant with seeds no row measures, priced by the plan."""
-    from campaign.model.spec import parse_spec
-
     out = []
     for variant in study.variants:
         data = variant_spec(study, variant)

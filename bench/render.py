@@ -10,6 +10,7 @@ median of 3 renders of each and writes bench/results/render.csv.
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import sys
@@ -17,22 +18,22 @@ import tempfile
 import time
 from pathlib import Path
 
-import benchlib  # noqa: E402
+import numpy as np
+
+import benchlib
+
+from campaign.model.geometry import impactor_stl, read_stl
+from campaign.present.viz import show_run
 
 ROOT = benchlib.ROOT
-
-import numpy as np  # noqa: E402
 
 
 def synthetic_run(folder: Path, n: int = 40000) -> Path:
     """A run folder with one snapshot of n grains in a cylinder and a sphere mesh, like a real run."""
     import pyvista as pv
 
-    from campaign.model.geometry import impactor_stl, read_stl
-
     rng = np.random.default_rng(1)
     R_b, d = 0.06, 0.004
-    k = int(np.ceil(n ** (1 / 3) * 1.6))
     pts = []
     while len(pts) < n:
         p = rng.uniform([-R_b, -R_b, 0], [R_b, R_b, 0.25], size=(n, 3))
@@ -58,9 +59,10 @@ def synthetic_run(folder: Path, n: int = 40000) -> Path:
 
 
 def main() -> int:
-    from campaign.present.viz import show_run
-
-    runs = [Path(a) for a in sys.argv[1:]]
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run_dirs", nargs="*", help="impact run folders with snapshots (default: a synthetic one and "
+                    "the demo's)")
+    runs = [Path(a) for a in ap.parse_args().run_dirs]
     tmp = Path(tempfile.mkdtemp())
     if not runs:
         runs = [synthetic_run(tmp)]

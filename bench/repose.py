@@ -17,17 +17,17 @@ import shutil
 import sys
 import threading
 
-import benchlib  # noqa: E402
+import benchlib
+
+from campaign.kinds import identify
+from campaign.kinds.pile import pile_params
+from campaign.machine import Machine
+from campaign.model import catalog
+from campaign.run.attempt import execute_run
+from campaign.run.tasks import Task
+from campaign.rundir.store import read_json
 
 ROOT = benchlib.ROOT
-
-from campaign.model import catalog  # noqa: E402
-from campaign.machine import Machine  # noqa: E402
-from campaign.kinds.pile import pile_params  # noqa: E402
-from campaign.run.tasks import Task
-from campaign.run.attempt import execute_run  # noqa: E402
-from campaign.kinds import identify  # noqa: E402
-from campaign.rundir.store import read_json  # noqa: E402
 
 RUNS = ROOT / "runs" / "bench-repose"
 

@@ -30,6 +30,15 @@ import pandas as pd
 
 import benchlib
 
+from campaign.kinds import kind_of
+from campaign.machine import Machine
+from campaign.model.spec import load_spec
+from campaign.plan import make_plan
+from campaign.run.tasks import tasks_for
+from campaign.rundir import integrity
+from campaign.rundir.layout import campaign_dir
+from campaign.rundir.store import write_json, write_status
+
 FIXTURES = benchlib.ROOT / "tests" / "fixtures" / "histories"
 HISTORY, FIXTURE_META = FIXTURES / "demo-draft-bronze1.9-v2.txt", FIXTURES / "demo-draft-bronze1.9-v2.json"
 IMPACTORS = ["steel-sphere-0.95", "steel-sphere-1.3", "steel-sphere-1.5", "steel-sphere-2.0", "steel-sphere-2.5",
@@ -62,15 +71,6 @@ def timed(args: list[str], repeat: int) -> dict:
 
 def finish_synthetically(spec_path: Path, root: Path) -> int:
     """Every run of the spec made a done run folder, as the runner leaves one."""
-    from campaign.model.spec import load_spec
-    from campaign.rundir import integrity
-    from campaign.kinds import kind_of
-    from campaign.machine import Machine
-    from campaign.rundir.layout import campaign_dir
-    from campaign.run.tasks import tasks_for
-    from campaign.rundir.store import write_json
-    from campaign.plan import make_plan
-
     spec = load_spec(spec_path)
     version = Machine.from_env().version()
     cdir = campaign_dir(spec, root)
@@ -86,7 +86,7 @@ def finish_synthetically(spec_path: Path, root: Path) -> int:
         write_json(t.run_dir / "bed.json", bed_json)
         for name in ("bed.restart", "bed.dump", "surface.in", "stdout.txt", "in.bed"):
             (t.run_dir / name).write_text("synthetic\n")
-        _done(t, ("in.bed",), integrity, kind_of, {"bed": bed_json})
+        _done(t, ("in.bed",), {"bed": bed_json})
     # what reduce_impact returns is what the runner puts in a done impact's status
     summary = {"quantities": result["quantities"], "flags": [], "checks": [], "post_version": result["post_version"]}
     for t in impacts:
@@ -94,13 +94,11 @@ def finish_synthetically(spec_path: Path, root: Path) -> int:
         write_json(t.run_dir / "result.json", result)
         for name in ("stdout.txt", "in.impact", "impactor.stl"):
             (t.run_dir / name).write_text("synthetic\n")
-        _done(t, ("in.impact", "impactor.stl"), integrity, kind_of, summary)
+        _done(t, ("in.impact", "impactor.stl"), summary)
     return len(beds) + len(impacts)
 
 
-def _done(task, rendered, integrity, kind_of, summary):
-    from campaign.rundir.store import write_status
-
+def _done(task, rendered, summary):
     digests = integrity.record(task.run_dir, integrity.names_to_record(kind_of(task.params), rendered))
     write_status(task.run_dir, "done", wall_time=60.0, finished=time.time(), digests=digests, attempts=[], **summary)
 
