@@ -58,6 +58,7 @@ from campaign.plan import Plan, make_plan
 from campaign.read.status import plan_rows
 from campaign.run.local import run_plan
 from campaign.rundir.store import read_meta
+from campaign.science import scorecard as paper
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
 BASE = {"r_over_d": 4.5, "wall_factor": 3.0, "bottom_factor": 2.0, "dt_fraction": 0.25, "settle_ke": 1e-4,
@@ -889,6 +890,40 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
     return pd.DataFrame(rows).sort_values("x").reset_index(drop=True) if rows else pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
 
 
+# Fig. 2 and the held-out spheres (the paper's sphere campaigns the scorecard scores; the containers and the disk
+# are other scenes) at the level converged in grain size, with replicate beds for their scatter
+LEVEL_CAMPAIGNS = ("fig2-bronze-depth", "steel-radius-series", "nylon-density-series", "steel-geff-series",
+                   "fig11-apeak", "fig13-astop")
+LEVEL_REPLICATES = 3
+
+
+def level_scene(x: float) -> dict:
+    """The [scene] of the grain-size axis' point at R/d ``x``: the axis' reductions and its grains."""
+    ax = AXES[GRAIN_AXIS]
+    return {**dict(ax.scene), ax.key: float(x)}
+
+
+def level_scorecard(x: float) -> tuple[str, dict[str, float]]:
+    """(the scorecard command that runs Fig. 2 and the held-out spheres at the axis' point R/d ``x``, {campaign:
+    core-hours by the plan}): the paper's campaigns at the axis' level and scene, LEVEL_REPLICATES beds each."""
+    ax = AXES[GRAIN_AXIS]
+    scene = level_scene(x)
+    command = (f"campaign scorecard --level {ax.level} " + " ".join(f"--scene {k}={v:g}" for k, v in scene.items())
+               + f" --campaigns {','.join(LEVEL_CAMPAIGNS)} --replicates {LEVEL_REPLICATES}")
+    data = paper.paper_spec_data(ax.level, scene, None, only=LEVEL_CAMPAIGNS, replicates=LEVEL_REPLICATES)
+    costs = {stem: benchlib.plan_core_hours(parse_spec(d, source=str(paper.PAPER_DIR / f"{stem}.toml")))[0]
+             for stem, d in data.items()}
+    return command, costs
+
+
+def level_scorecard_md(x: float) -> str:
+    """A paragraph: the command that scores Fig. 2 and the held-out spheres at R/d ``x``, and what it costs."""
+    command, costs = level_scorecard(x)
+    each = ", ".join(f"{stem} {h:.1f}" for stem, h in costs.items())
+    return (f"Fig. 2 and the held-out spheres at R/d {x:g}: `{command} --run -j 2` ({sum(costs.values()):.0f} "
+            f"core-hours by the plan: {each}); for a cluster, `--write-specs DIR` writes them as specs.\n")
+
+
 def pick_grain_level(g: pd.DataFrame):
     """(the point named, whether it is within GRAIN_TOLERANCE) of a grain_level table: the cheapest converged point,
     else the closest one; None for an empty table.  The one rule the report and the ladder both state."""
@@ -931,6 +966,7 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
                      f"{100 * best['worst_error']:+.1f} % ({best['worst_at']}), {known} {100 * GRAIN_TOLERANCE:g} % "
                      f"by the extrapolations' spread ({100 * best['error_bound']:.1f} %), "
                      f"{best['core_h_per_case']:.2f} core-hours a case.\n")
+    lines.append(level_scorecard_md(best["x"]))
     return lines
 
 

@@ -243,14 +243,17 @@ def grain_level_line(path: Path, naive_cs: float | None) -> str:
         return (f"Converged in grain size: not yet named; the axis {axis} needs three points at every speed for a "
                 "truth to measure against.")
     best, converged = convergence.pick_grain_level(g)
+    _, costs = convergence.level_scorecard(best["x"])
+    paper = (f" Fig. 2 and the held-out spheres at it: {sum(costs.values()):.0f} core-hours by the plan (the command "
+             "in bench/results/convergence.md).")
     if not converged:
         return (f"Converged in grain size: no point of {axis} is within {100 * convergence.GRAIN_TOLERANCE:g} % of the "
                 f"truth extrapolated to the paper's beads; the closest, R/d {best['x']:g}, is "
-                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}.")
+                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}." + paper)
     speed = f", {naive_cs / (3600 * best['core_h_per_case']):.0f}x faster than the naive deck" if naive_cs else ""
     return (f"Converged in grain size: **standard at R/d {best['x']:g}** as {axis} runs it (quarter sector, refined "
             f"cup), worst error {100 * best['worst_error']:+.1f} % ({best['worst_at']}) against the truth extrapolated "
-            f"to the paper's beads, {best['core_h_per_case']:.2f} core-hours per case{speed}.")
+            f"to the paper's beads, {best['core_h_per_case']:.2f} core-hours per case{speed}." + paper)
 
 
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None,

@@ -351,6 +351,7 @@ def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or
                  ).to_csv(path, index=False)
     line = ladder.grain_level_line(path, 36000.0)
     assert "R/d 12" in line and "10x faster than the naive deck" in line and "-4.0 %" in line
+    assert "Fig. 2 and the held-out spheres at it" in line
     pd.DataFrame([{"x": 9.0, "worst_error": -0.057, "worst_at": "d at 1 m/s", "core_h_per_case": 0.4,
                    "converged": False}]).to_csv(path, index=False)
     assert "no point" in ladder.grain_level_line(path, None) and "-5.7 %" in ladder.grain_level_line(path, None)
@@ -376,3 +377,25 @@ def test_a_knob_measured_on_two_axes_is_summed_once_in_each_budget():
     assert convergence.summed("grains", "draft") and not convergence.summed("grains-standard", "draft")
     assert convergence.summed("grains-standard", "standard") and not convergence.summed("grains", "standard")
     assert convergence.summed("timestep", "standard")  # a knob on one axis is summed everywhere
+
+
+def test_the_scorecard_command_at_the_grain_level_plans_the_axis_scene_and_the_cli_reads_it_alike():
+    import convergence
+
+    from campaign.cli.science import scene_overrides
+    from campaign.science import scorecard as paper
+
+    command, costs = convergence.level_scorecard(9.0)
+    assert set(costs) == set(convergence.LEVEL_CAMPAIGNS) and all(h > 0 for h in costs.values())
+    words = command.split()
+    scene = scene_overrides([words[i + 1] for i, w in enumerate(words) if w == "--scene"])
+    assert scene == convergence.level_scene(9.0) and scene["r_over_d"] == 9.0 and scene["sector"] == 90
+    # the command's campaigns are the runs the report priced: the same case keys as the axis' own scene
+    only = ("fig2-bronze-depth",)
+    mine = paper.paper_spec_data("standard", convergence.level_scene(9.0), None, only=only, replicates=3)
+    cli = paper.paper_spec_data(words[words.index("--level") + 1], scene, None, only=only, replicates=3)
+    keys = [benchlib.planned_case_keys(parse_spec(d["fig2-bronze-depth"])) for d in (mine, cli)]
+    assert keys[0] == keys[1] and len(keys[0]) == 3 * len(mine["fig2-bronze-depth"]["sweep"]["v_c"])
+    text = convergence.level_scorecard_md(9.0)
+    assert "--replicates 3" in command and f"`{command} --run -j 2`" in text
+    assert f"fig2-bronze-depth {costs['fig2-bronze-depth']:.1f}" in text and f"({sum(costs.values()):.0f} core" in text
