@@ -117,7 +117,8 @@ AXES = {a.name: a for a in (
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
     Axis("grains-standard", "r_over_d", (4.5, 6.0, 9.0, 12.0), "R/d_mean near the impactor", "inverse",
          seeds=(1, 2, 3), subjects=("sphere",), level="standard", scene=tuple(sorted(GRAIN_REDUCTION.items())),
-         note="the grain size at the standard level (the one to compare with the paper) as users run it, in a "
+         note="the grain size at the standard level (the one to compare with the paper) as users run it, with the "
+              "catalogue's glass beads (no beads calibrated on measured contacts exist: their issue is blocked), in a "
               "quarter sector with the level's grains in a cup around the impactor's path and coarser beyond "
               "(GRAIN_REDUCTION; their error against the homogeneous full scene: bench/results/refinement.md)"),
 )}
