@@ -232,11 +232,12 @@ def flag_summary(rows: pd.DataFrame) -> str:
     return "; ".join(f"{f} ({', '.join(v)} m/s)" for f, v in seen.items()) or "-"
 
 
-def grain_level_line(path: Path, naive_cs: float | None) -> str:
+def grain_level_line(path: Path, naive: dict | None) -> str:
     """The level converged in grain size (bench/convergence.py's grain_level: the cheapest point of the standard
     level's grain-size axis within 5 % of the truth extrapolated to the paper's beads), its cost and speed-up over
-    the naive deck; or, while the axis cannot name one, why not.  The reference above is converged in every axis
-    but the grain size: this is that axis' answer."""
+    the naive deck of the same grains (the whole bucket homogeneous at that R/d, at the naive deck's measured
+    throughput); or, while the axis cannot name one, why not.  The reference above is converged in every axis but
+    the grain size: this is that axis' answer."""
     g = pd.read_csv(path) if path.exists() else pd.DataFrame()
     axis = f"`{convergence.GRAIN_AXIS}` (bench/results/convergence.md)"
     if g.empty:
@@ -250,7 +251,12 @@ def grain_level_line(path: Path, naive_cs: float | None) -> str:
         return (f"Converged in grain size: no point of {axis} is within {100 * convergence.GRAIN_TOLERANCE:g} % of the "
                 f"truth extrapolated to the paper's beads; the closest, R/d {best['x']:g}, is "
                 f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}." + paper)
-    speed = f", {naive_cs / (3600 * best['core_h_per_case']):.0f}x faster than the naive deck" if naive_cs else ""
+    speed = ""
+    if naive and naive.get("particle_steps_per_core_s"):
+        same = naive_estimate("any", naive["particle_steps_per_core_s"], best["x"])
+        speed = (f", {same['core_s_per_case_extrapolated'] / (3600 * best['core_h_per_case']):.0f}x faster than the "
+                 f"naive deck of the same grains ({same['grains']:,} in the whole bucket, "
+                 f"{same['core_s_per_case_extrapolated'] / 3600:.0f} core-hours a case)")
     return (f"Converged in grain size: **standard at R/d {best['x']:g}** as {axis} runs it (quarter sector, refined "
             f"cup), worst error {100 * best['worst_error']:+.1f} % ({best['worst_at']}) against the truth extrapolated "
             f"to the paper's beads, {best['core_h_per_case']:.2f} core-hours per case{speed}." + paper)
@@ -334,7 +340,7 @@ def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: di
         best = min(ok, key=lambda x: summary[x][0]) if ok else None
         lines.append(f"\nIn {q} alone (median over the cases): " + (
             f"cheapest within 5 % **{best}**, {cost_note(best)}." if best else "no level within 5 %."))
-    lines.append("\n" + grain_level_line(benchlib.RESULTS / "convergence_grain_level.csv", naive_cs))
+    lines.append("\n" + grain_level_line(benchlib.RESULTS / "convergence_grain_level.csv", naive))
     if not held.empty:
         lines += ["", "**Multi-fidelity corrections** (draft -> reference, fitted at "
                   f"{', '.join(f'{v:g}' for v in TRAIN_V)} m/s, tested at the held-out "
@@ -375,9 +381,13 @@ def _row_notes(rows) -> list[str]:
     return [f"Rows of `{lv}`: {note}.\n" for (lv, note), _ in noted.groupby(["level", "note"], sort=False)]
 
 
-def naive_params(version: str):
-    """The reference's grains in the real, full PVC bucket, a fixed conservative step, no early stop."""
-    spec = specs(())["reference"]
+def naive_params(version: str, r_over_d: float | None = None):
+    """The reference's grains (or grains at ``r_over_d``) in the real, full PVC bucket, a fixed conservative step, no
+    early stop."""
+    data = level_spec("reference")
+    if r_over_d is not None:
+        data["scene"] = {**data.get("scene", {}), "r_over_d": float(r_over_d)}
+    spec = parse_spec(data, source="bench/ladder.py")
     fid = spec_fidelity(spec)
     naive_fid = replace(fid, name="naive", wall_factor=1e6, wall_depth_factor=0.0, bottom_factor=1e6,
                         dt_fraction=0.05, duration_factor=1e6)
@@ -387,14 +397,15 @@ def naive_params(version: str):
     return plan, bed, steps_impact
 
 
-def naive_estimate(version: str, rate: float) -> dict:
+def naive_estimate(version: str, rate: float, r_over_d: float | None = None) -> dict:
     """The naive deck's cost at a measured throughput (particle-steps per core-second of the reference's own
-    impacts: dense, in contact, so not flattering to the naive deck as a settling phase's would be)."""
-    plan, bed, steps_impact = naive_params(version)
+    impacts: dense, in contact, so not flattering to the naive deck as a settling phase's would be); of the
+    reference's grains, or of grains at ``r_over_d`` (the deck a user would write for that grain size)."""
+    plan, bed, steps_impact = naive_params(version, r_over_d)
     n = bed.n_grains_estimate
     settle_steps = bed.max_settle_steps / 3.0  # the deck's cap is 3x the settling estimate
     total = n * (settle_steps + len(plan.impacts) * steps_impact)
-    return {"of": "reference", "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius,
+    return {"of": "reference" if r_over_d is None else f"R/d {r_over_d:g}", "grains": n, "timestep": bed.timestep, "bed_radius": bed.bed_radius,
             "settle_steps": settle_steps, "impact_steps_each": steps_impact, "particle_steps_total": total,
             "particle_steps_per_core_s": rate, "basis": "the reference's measured impact throughput",
             "core_s_per_case_extrapolated": total / rate / len(plan.impacts), **benchlib.provenance()}

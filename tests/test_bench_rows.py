@@ -345,12 +345,18 @@ def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or
     import ladder
 
     path = tmp_path / "g.csv"
-    assert "not yet named" in ladder.grain_level_line(path, 36000.0)
+    naive = {"particle_steps_per_core_s": 2e6}
+    assert "not yet named" in ladder.grain_level_line(path, naive)
     pd.DataFrame([{"x": 9.0, "worst_error": -0.057, "worst_at": "d at 1 m/s", "core_h_per_case": 0.4, "converged": False},
                   {"x": 12.0, "worst_error": -0.04, "worst_at": "d at 5 m/s", "core_h_per_case": 1.0, "converged": True}]
                  ).to_csv(path, index=False)
-    line = ladder.grain_level_line(path, 36000.0)
-    assert "R/d 12" in line and "10x faster than the naive deck" in line and "-4.0 %" in line
+    line = ladder.grain_level_line(path, naive)
+    # the speed-up is over the naive deck of the level's own grains: the whole bucket homogeneous at R/d 12
+    same, ref = ladder.naive_estimate("any", 2e6, 12.0), ladder.naive_estimate("any", 2e6)
+    assert 0.8 < same["grains"] / ref["grains"] / (12 / 4.5) ** 3 < 1.25  # grains ~ (R/d)^3
+    assert same["timestep"] < ref["timestep"]  # finer grains, a shorter step: more steps
+    assert f"{same['core_s_per_case_extrapolated'] / 3600:.0f}x faster than the naive deck of the same grains" in line
+    assert "R/d 12" in line and f"({same['grains']:,} in the whole bucket" in line and "-4.0 %" in line
     assert "Fig. 2 and the held-out spheres at it" in line
     pd.DataFrame([{"x": 9.0, "worst_error": -0.057, "worst_at": "d at 1 m/s", "core_h_per_case": 0.4,
                    "converged": False}]).to_csv(path, index=False)
