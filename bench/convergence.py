@@ -849,13 +849,28 @@ GRAIN_LEVEL_COLUMNS = ["value", "x", "worst_error", "worst_at", "error_bound", "
                        "converged"]
 
 
+def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DRAWS) -> dict | None:
+    """A quantity's truth at the paper's beads along the axis, by the rule ``converged_value`` states for every axis:
+    where its last two points agree (flat along the axis) the finest point, +/- its standard error (a power law
+    through a flat, noisy quantity is noise); else the power law read at REAL_R_OVER_D (``extrapolate_to``) with
+    its spread; None where neither holds (not flat, and no power law through the points: no truth yet)."""
+    s = by_fineness(ax, s)
+    if len(s) >= 3 and verdict(ax, s, q)["converged"]:
+        last = s.iloc[-1]
+        m, se = float(last[f"{q}_mean"]), float(last[f"{q}_se"])
+        return {"q_at": m, "q_at_lo": m - se, "q_at_hi": m + se, "how": "flat"}
+    e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), s[f"{q}_se"].tolist(), REAL_R_OVER_D,
+                       draws=draws)
+    return None if e is None else {**e, "how": "extrapolated"}
+
+
 def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFrame:
     """Each point of the standard level's grain-size axis against the truth extrapolated to the paper's beads
-    (``extrapolate_to`` at REAL_R_OVER_D, per speed and quantity): the worst error over d and t_c at every speed,
+    (``grain_truth`` at REAL_R_OVER_D, per speed and quantity): the worst error over d and t_c at every speed,
     where it is, the largest |error| within the extrapolations' 16-84 % spreads (how well the error is known), the
     point's cost a case and its fewest seeds; converged = the worst error within GRAIN_TOLERANCE.  Only points with
-    every seed of the axis count.  Empty while any speed has no power law through them (fewer than three, or p at a
-    bound): no truth to measure against."""
+    every seed of the axis count.  Empty while any speed and quantity has no truth (fewer than three points, or
+    neither flat nor a power law through them)."""
     ax = AXES[GRAIN_AXIS]
     s_ax = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) else summ
     if len(s_ax):  # a point short of its seeds has no scatter to carry into the truth: it waits for them
@@ -866,8 +881,7 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
     for v_c, s in s_ax.groupby("v_c"):
         s = by_fineness(ax, s)
         for q in GRAIN_QUANTITIES:
-            e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), s[f"{q}_se"].tolist(), REAL_R_OVER_D,
-                               draws=draws)
+            e = grain_truth(ax, s, q, draws)
             if e is None:
                 return pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
             truth[(float(v_c), q)] = e
@@ -945,11 +959,14 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
         have = s_ax.groupby("x")["n"].min().to_dict() if len(s_ax) else {}
         pts = ", ".join(f"{v:g}" + (f" (n={n} of {len(ax.seeds)})" if n < len(ax.seeds) else "")
                         for v, n in sorted(have.items()))
-        return lines + [f"Not yet: the truth is the power law through at least three points of the axis at every speed, "
-                        f"each with its {len(ax.seeds)} seeds, extrapolated to the paper's beads; measured so far: "
+        return lines + [f"Not yet: the truth needs at least three points of the axis at every speed, each with its "
+                        f"{len(ax.seeds)} seeds (the power law through them extrapolated to the paper's beads, or the "
+                        f"finest point of a quantity flat along the axis); measured so far: "
                         f"{pts or 'none'} of {', '.join(f'{v:g}' for v in ax.values)}.\n"]
-    lines += [f"Each point's worst error over {' and '.join(GRAIN_QUANTITIES)} at every speed against the truth "
-              f"extrapolated to the paper's beads (R/d = {REAL_R_OVER_D:.0f}; previous section), the largest |error| "
+    lines += [f"Each point's worst error over {' and '.join(GRAIN_QUANTITIES)} at every speed against the truth at "
+              f"the paper's beads (R/d = {REAL_R_OVER_D:.0f}): the power law's value there (previous section), or, for "
+              "a quantity flat along the axis (its last two points agree within their scatter: the rule every axis' "
+              "converged value follows), its finest point; the largest |error| "
               "within the extrapolations' 16-84 % spreads, and its cost a case (impact and its share of the bed, "
               f"measured); converged: the worst error within {100 * GRAIN_TOLERANCE:g} %.\n",
               "| R/d | worst error (where) | within the spread | core-hours a case | grains | seeds | converged |",

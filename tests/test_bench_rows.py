@@ -341,6 +341,31 @@ def test_the_level_converged_in_grain_size_is_the_cheapest_point_within_5_percen
     assert "9, 12 (n=1 of 3)" in "\n".join(convergence.grain_level_md(convergence.grain_level(few, draws=20), few))
 
 
+def test_a_quantity_flat_along_the_grain_axis_has_its_finest_point_for_truth_not_a_power_law_through_noise():
+    import convergence
+
+    # t_c wanders within its scatter (no power law through it: p at a bound); d follows its law
+    wander = {4.5: 0.0630, 6.0: 0.0616, 9.0: 0.0625, 12.0: 0.0620}
+
+    def law(q, x, v_c):
+        return v_c * (1 - 0.6 / x) if q == "d" else wander[x]
+
+    summ = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.0015)
+    ax = convergence.AXES[convergence.GRAIN_AXIS]
+    s = summ[summ.v_c == 3.0]
+    assert convergence.extrapolate_to(ax, s.x.tolist(), s.t_c_mean.tolist(), s.t_c_se.tolist(), 57.0, draws=20) is None
+    flat = convergence.grain_truth(ax, s, "t_c", draws=20)
+    assert flat["how"] == "flat" and flat["q_at"] == 0.0620 and (flat["q_at_lo"], flat["q_at_hi"]) == (0.0605, 0.0635)
+    assert convergence.grain_truth(ax, s, "d", draws=20)["how"] == "extrapolated"
+    g = convergence.grain_level(summ, draws=20)
+    assert list(g["x"]) == [4.5, 6.0, 9.0, 12.0]  # a truth at every speed: the points are judged
+    t_c_err = {x: wander[x] / 0.0620 - 1 for x in wander}
+    assert all(abs(r.worst_error) >= abs(t_c_err[r.x]) - 1e-12 for r in g.itertuples())
+    # a quantity neither flat nor a power law leaves no truth
+    jumpy = _grain_summ([4.5, 6.0, 9.0], lambda q, x, v_c: {4.5: 1.0, 6.0: 2.0, 9.0: 1.0}[x], se=0.01)
+    assert convergence.grain_level(jumpy, draws=20).empty
+
+
 def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or_says_why_not(tmp_path):
     import ladder
 
