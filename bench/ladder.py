@@ -247,19 +247,20 @@ def grain_level_line(path: Path, naive: dict | None) -> str:
     _, costs = convergence.level_scorecard(best["x"])
     paper = (f" Fig. 2 and the held-out spheres at it: {sum(costs.values()):.0f} core-hours by the plan (the command "
              "in bench/results/convergence.md).")
-    if not converged:
-        return (f"Converged in grain size: no point of {axis} is within {100 * convergence.GRAIN_TOLERANCE:g} % of the "
-                f"truth extrapolated to the paper's beads; the closest, R/d {best['x']:g}, is "
-                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}." + paper)
     speed = ""
     if naive and naive.get("particle_steps_per_core_s"):
         same = naive_estimate("any", naive["particle_steps_per_core_s"], best["x"])
         speed = (f", {same['core_s_per_case_extrapolated'] / (3600 * best['core_h_per_case']):.0f}x faster than the "
                  f"naive deck of the same grains ({same['grains']:,} in the whole bucket, "
                  f"{same['core_s_per_case_extrapolated'] / 3600:.0f} core-hours a case)")
+    cost = f"{best['core_h_per_case']:.2f} core-hours per case{speed}"
+    if not converged:
+        return (f"Converged in grain size: no point of {axis} is within {100 * convergence.GRAIN_TOLERANCE:g} % of the "
+                f"truth extrapolated to the paper's beads; the closest, R/d {best['x']:g}, is "
+                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}, {cost}." + paper)
     return (f"Converged in grain size: **standard at R/d {best['x']:g}** as {axis} runs it (quarter sector, refined "
             f"cup), worst error {100 * best['worst_error']:+.1f} % ({best['worst_at']}) against the truth extrapolated "
-            f"to the paper's beads, {best['core_h_per_case']:.2f} core-hours per case{speed}." + paper)
+            f"to the paper's beads, {cost}." + paper)
 
 
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None,

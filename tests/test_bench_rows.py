@@ -386,6 +386,8 @@ def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or
     pd.DataFrame([{"x": 9.0, "worst_error": -0.057, "worst_at": "d at 1 m/s", "core_h_per_case": 0.4,
                    "converged": False}]).to_csv(path, index=False)
     assert "no point" in ladder.grain_level_line(path, None) and "-5.7 %" in ladder.grain_level_line(path, None)
+    assert "0.40 core-hours per case" in ladder.grain_level_line(path, None)
+    assert "faster than the naive deck of the same grains" in ladder.grain_level_line(path, naive)  # the closest's too
 
 
 def test_the_reductions_error_enters_the_grain_axis_budget_combined_as_independent(tmp_path):
