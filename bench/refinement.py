@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Reduced scenes validated: a symmetric sector and a locally refined bed against the homogeneous full scene.
 
-    .venv/bin/python bench/refinement.py [--run [--study NAME ...] [--variants NAME,...|none] [--bulk]] [--jobs 2]
-                                         [--runs DIR]
+    .venv/bin/python bench/refinement.py [--run [--study NAME ...] [--variants NAME,...|none] [--seeds 2,3] [--bulk]]
+                                         [--jobs 2] [--runs DIR]
     .venv/bin/python bench/refinement.py --write-spec STUDY/VARIANT
 
 A study is one campaign (its level, material, impactor and speeds) run as several variants that differ only in the
@@ -525,6 +525,8 @@ def main(argv=None) -> int:
     ap.add_argument("--variants", default=None, help="run only these variants (comma-separated; 'none': no variant, "
                     "with --bulk the bulk tests alone)")
     ap.add_argument("--bulk", action="store_true", help="with --run: the bulk tests at the two grain sizes too")
+    ap.add_argument("--seeds", default=None, help="with --run: only these of a study's seeds (e.g. 2,3 now and 4 in a "
+                    "later session; the report gives each variant's seeds)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--runs", default=None, help="runs folder (default $CAMPAIGN_RUNS, else runs/)")
     ap.add_argument("--write-spec", metavar="STUDY/VARIANT", default=None,
@@ -542,6 +544,14 @@ def main(argv=None) -> int:
     if args.run:
         only = set(args.variants.split(",")) - {"none"} if args.variants else None
         known = {v for st in studies for v in st.variants}
+        allowed = sorted({seed for st in studies for seed in st.seeds})
+        try:
+            wanted = {int(x) for x in args.seeds.split(",")} if args.seeds else None
+        except ValueError:
+            wanted = {None}
+        if wanted is not None and not wanted <= set(allowed):
+            ap.error(f"--seeds {args.seeds}: whole numbers, comma-separated, of the studies' seeds: "
+                     f"{', '.join(map(str, allowed))}")
         if only and only - known:
             ap.error(f"--variants {args.variants}: {', '.join(sorted(only - known))} not a variant of "
                      f"{', '.join(st.name for st in studies)}; allowed: {', '.join(sorted(known))}, none")
@@ -549,9 +559,12 @@ def main(argv=None) -> int:
             for variant in study.variants:
                 if only is not None and variant not in only:
                     continue
-                seeds = seeds_to_run(study, variant, root)
+                missing = seeds_to_run(study, variant, root)
+                seeds = [seed for seed in missing if wanted is None or seed in wanted]
+                later = [seed for seed in missing if seed not in seeds]
                 print(f"[{study.name} {variant}] " + (f"running seeds {seeds}" if seeds else
-                      "every seed measured (on disk or in the committed rows)"), flush=True)
+                      "every seed asked for measured (on disk or in the committed rows)")
+                      + (f"; left for later {later}" if later else ""), flush=True)
                 if not seeds:
                     continue
                 data = variant_spec(study, variant)
