@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import benchlib  # noqa: E402
@@ -287,6 +288,21 @@ def test_a_refinement_seed_whose_committed_rows_stand_is_not_run_again(tmp_path,
     pd.DataFrame(rows).to_csv(tmp_path / "refinement.csv", index=False)
     assert refinement.seeds_to_run(study, "quarter", runs) == [3, 4]
     assert refinement.seeds_to_run(study, "quarter-refined", runs) == [2, 3, 4]  # another variant's rows stand not
+
+
+def test_refinement_seeds_are_checked_against_the_studies_before_anything_runs(tmp_path, capsys):
+    import refinement
+
+    runs = tmp_path / "runs"
+    for bad in ("1", "2,x"):
+        with pytest.raises(SystemExit) as exc:
+            refinement.main(["--run", "--study", "reduced-rd6", "--seeds", bad, "--runs", str(runs)])
+        assert exc.value.code == 2
+        assert f"--seeds {bad}" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        refinement.main(["--run", "--seeds", "5", "--runs", str(runs)])
+    assert "seeds: 2, 3, 4" in capsys.readouterr().err  # the allowed ones named
+    assert not runs.exists()  # nothing ran
 
 
 def test_the_refinement_cluster_specs_plan_the_study_s_own_runs():
