@@ -184,9 +184,10 @@ def write_cluster_spec(axis: str, value: float, subject: str, grain_wall: float)
               f"`.venv/bin/python bench/convergence.py --write-spec {axis}={token} --subject {subject}` (the study's\n"
               f"point_spec, so its runs are the study's: same parameters, same case keys).  {len(beds)} bed(s) of up to\n"
               f"{max(r['grains'] for r in beds):,} grains; `campaign plan` estimates {core_h:.1f} core-hours at this\n"
-              "machine's throughput (its estimates ran ~2x short on the paper campaigns here).  For a cluster:\n"
+              "machine's throughput (bench/results/throughput.md; the refined beds of the grain-size axis ran\n"
+              "0.7-1.4x it).  For a cluster:\n"
               f"  campaign plan bench/specs/{name}.toml\n"
-              f"  campaign submit bench/specs/{name}.toml --scheduler slurm --ranks-per-run 16\n"
+              + benchlib.submit_lines(parse_spec(data, source="bench/convergence.py"), f"{name}.toml") +
               "then copy the run folders into the study's runs (<runs>/convergence/) and\n"
               "`bench/convergence.py --only-report` reads them with the rest (results select runs by parameters).")
     path.write_text(spec_toml(data, header))

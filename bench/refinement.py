@@ -215,7 +215,7 @@ def write_cluster_spec(study: Study, variant: str) -> Path:
               f"`.venv/bin/python bench/refinement.py --write-spec {study.name}/{variant}`.  Beds of up to {grains:,}\n"
               f"grains; `campaign plan` estimates {core_h:.1f} core-hours at this machine's throughput.  For a cluster:\n"
               f"  campaign plan bench/specs/{path.name}\n"
-              f"  campaign submit bench/specs/{path.name} --scheduler slurm --ranks-per-run 16\n"
+              + benchlib.submit_lines(parse_spec(data, source="bench/refinement.py"), path.name) +
               f"then copy the run folders into the study's runs (<runs>/{data['name']}/) and\n"
               "`bench/refinement.py` reads them with the rest.")
     path.write_text(spec_toml(data, header))

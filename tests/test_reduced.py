@@ -3,6 +3,8 @@ impactor's path, coarser beyond), planned (pure) and run on the real LIGGGHTS (t
 
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +18,10 @@ from campaign.model.scene import FIDELITY, ZONE_ROOM, bed_zones, coarse_graining
 from campaign.model.spec import parse_spec
 from campaign.outputs.bed import plane_layering, zone_census
 from campaign.plan import make_plan
+from campaign.read.cost import rank_balance
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+import balance  # noqa: E402  (bench/balance.py: the poured deck and LIGGGHTS' count of grains a rank)
 
 GLASS = catalog.MATERIALS["glass-beads"]
 SPHERE = catalog.IMPACTORS["bronze-sphere-1.9"]
@@ -192,6 +198,7 @@ def test_a_refined_bed_runs_with_its_zones_apart(tmp_path):
     spec = tiny(tmp_path, "refined", scene)
     out = campaign_cli("plan", spec, check=True).stdout
     assert "zone 1:" in out and "zone 2:" in out and "the rest of the bed" in out
+    assert "on 2 / 4 / 16 MPI ranks its grains are" in out
     campaign_cli("run", spec, check=True)
     (bed,) = runs_of(tmp_path, "refined", "bed")
     meta = json.loads((bed / "bed.json").read_text())
@@ -216,3 +223,16 @@ def test_the_bulk_tests_scale_with_the_grain_size_they_are_given():
         assert large.cylinder_radius == pytest.approx(2 * small.cylinder_radius)
         assert max(large.grain_bins)[0] == pytest.approx(2 * max(small.grain_bins)[0])
     assert shear_params(GLASS, d_mean=2 * D_MEAN).timestep > shear_params(GLASS).timestep
+
+
+@needs_liggghts
+def test_the_plan_s_mpi_balance_of_a_refined_quarter_is_liggghts_own_count(tmp_path):
+    spec = spec_of({"sector": 90, "refine_steps": 1, "refine_radius_factor": 0.75, "refine_depth_factor": 0.75},
+                   level="standard", v_c=(1.0,))  # the grain-size axis' scene at R/d 4.5: ~5,300 grains
+    p = make_plan(spec, "any").beds[0].params
+    assert len(p.zones) == 2
+    for ranks in (2, 4):
+        mean, most = balance.count(balance.poured_deck(p), ranks, tmp_path / str(ranks))
+        assert mean == pytest.approx(p.n_grains_estimate / ranks, rel=0.05)  # every planned grain poured
+        assert mean / most == pytest.approx(rank_balance(p, ranks), abs=0.03)
+    assert rank_balance(p, 4) < 0.8  # the cup's corner loads its rank: a real imbalance, not a rounding

@@ -74,6 +74,11 @@ def cmd_plan(args) -> int:
                 where = ("the rest of the bed" if k == len(r["zones"]) - 1 else
                          f"r < {z['radius'] * 100:.1f} cm, above {z['z_bottom'] * 100:.1f} cm")
                 print(f"      zone {k + 1}: {z['grains']:>7d} grains (d = {ds} mm), {where}")
+            if r["sector"] < 360 or r["zones"]:  # a whole homogeneous bed is cut evenly; a reduced one is not
+                b = r["balance"]
+                print(f"      on {' / '.join(map(str, b))} MPI ranks its grains are "
+                      f"{' / '.join(f'{v:.2f}' for v in b.values())} balanced (an even share over the busiest "
+                      "rank's: LIGGGHTS 3.8 cuts the box in equal slabs, without load balancing)")
     for r in rows:
         if r["kind"] == "impact":
             print(f"  {r['run']}  {r['state']:11s} {r['impactor']} v_c {r['v_c']:g} m/s g {r['g_eff']:g}: "
