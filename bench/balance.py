@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How evenly MPI ranks share a reduced bed's grains: `campaign plan`'s estimate against LIGGGHTS' own count.
 
-    .venv/bin/python bench/balance.py [--ranks 2,4,16] [--work DIR]
+    .venv/bin/python bench/balance.py [--ranks 2,4,16] [--runs DIR] [--work DIR]
 
 LIGGGHTS 3.8 cuts the box into equal slabs in x and y (the decks' ``processors * * 1``) and has no load balancing,
 so a run goes at the pace of the rank that holds the most grains.  A quarter sector puts the bed in one corner of
@@ -10,19 +10,26 @@ planned grains on each rank's slab (the zones' heights over a lattice, at each z
 running; this script checks it on LIGGGHTS: each case's bed deck, cut after the grains are poured into the
 insertion column (their radii those of the settled bed's zones), runs one step on each rank count (oversubscribed
 where the ranks outnumber the cores: a count, not a timing) and LIGGGHTS' own ``Nlocal`` line gives the mean and
-the busiest rank's grains.  Cases: the grain-size axis' R/d 12 bed (a refined quarter), reduced-rd6's quarter and
-its whole bed (the smaller bed of each).  Writes bench/results/balance.{csv,md}.
+the busiest rank's grains, against the plan's count over that column (its radius, not the bed's).  Where the runs
+folder holds a case's settled bed (its ``bed.dump``), its grains are counted on the same slabs against the plan's
+count of the settled bed (what `campaign plan` prints).  Cases: the grain-size axis' R/d 12 bed (a refined
+quarter), reduced-rd6's quarter and its whole bed (each its first seed's largest bed up to 150,000 grains).
+Writes bench/results/balance.{csv,md}.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import re
 import subprocess
 import tempfile
 from pathlib import Path
 
+import math
+
+import numpy as np
 import pandas as pd
 
 import benchlib
@@ -32,11 +39,17 @@ import refinement
 from campaign.kinds.bed import render_bed
 from campaign.machine import Machine
 from campaign.model.spec import parse_spec
+from campaign.outputs.bed import read_dump
 from campaign.plan import make_plan
 from campaign.read.cost import rank_balance, rank_grid
+from campaign.rundir.identity import Namer
+from campaign.rundir.layout import campaign_dir
+from campaign.rundir.state import State
+from campaign.rundir.store import effective_state
 
 NLOCAL = re.compile(r"^Nlocal:\s+(\S+) ave (\S+) max (\S+) min", re.M)
 POURED = 'print "CAMPAIGN inserted'
+MAX_GRAINS = 150_000  # the largest bed of a case's first seed up to this many grains is counted
 
 
 def cases() -> dict[str, dict]:
@@ -69,49 +82,87 @@ def count(deck: str, ranks: int, work: Path) -> tuple[float, float]:
     return mean, most
 
 
-def measure(ranks: list[int], work: Path) -> pd.DataFrame:
+def counted(x, y, box, ranks: int) -> float:
+    """An even share over the busiest rank's of grains at (x, y), on LIGGGHTS' slabs of ``box`` (``rank_grid``)."""
+    px, py = rank_grid(box, ranks)
+    ix = np.clip(((x - box[0]) / (box[1] - box[0]) * px).astype(int), 0, px - 1)
+    iy = np.clip(((y - box[2]) / (box[3] - box[2]) * py).astype(int), 0, py - 1)
+    per = np.bincount(ix * py + iy, minlength=px * py)
+    return float(per.mean() / per.max())
+
+
+def settled_bed(spec, p, root: Path | None) -> Path | None:
+    """The bed.dump of ``p``'s run in ``root``, if that run is done."""
+    if root is None:
+        return None
+    run = campaign_dir(spec, root) / Namer(Machine.from_env().version())(p)
+    return run / "bed.dump" if effective_state(run) == State.DONE else None
+
+
+def measure(ranks: list[int], work: Path, root: Path | None) -> pd.DataFrame:
     rows = []
     for name, data in cases().items():
-        plan = make_plan(parse_spec(data, source="bench/balance.py"), "any")
-        p = min((b.params for b in plan.beds), key=lambda q: q.n_grains_estimate)
+        spec = parse_spec(data, source="bench/balance.py")
+        plan = make_plan(spec, "any")
+        p = max((b.params for b in plan.beds if b.params.seed == min(spec.seeds)
+                 and b.params.n_grains_estimate <= MAX_GRAINS), key=lambda q: q.n_grains_estimate)
+        column = dataclasses.replace(p, bed_radius=p.insert_radius)  # the grains as poured, before they settle
         deck = poured_deck(p)
+        dump = settled_bed(spec, p, root)
+        grains = read_dump(dump) if dump else None
         for n in ranks:
             mean, most = count(deck, n, work / f"{len(rows)}")
             px, py = rank_grid(p.box, n)
-            rows.append({"case": name, "grains": p.n_grains_estimate, "sector": p.sector, "zones": len(p.zones),
-                         "ranks": n, "grid": f"{px}x{py}x1", "planned": rank_balance(p, n),
-                         "liggghts": mean / most, "busiest": most})
-            print(f"{name}: {n} ranks ({px}x{py}x1) planned {rows[-1]['planned']:.3f}, LIGGGHTS {mean / most:.3f}",
-                  flush=True)
+            row = {"case": name, "grains": p.n_grains_estimate, "sector": p.sector, "zones": len(p.zones),
+                   "ranks": n, "grid": f"{px}x{py}x1", "planned": rank_balance(p, n),
+                   "planned_poured": rank_balance(column, n), "poured": mean / most, "busiest_poured": most,
+                   "settled": math.nan}
+            if grains is not None:
+                g = grains["type"] == 1
+                row["settled"] = counted(grains["x"][g], grains["y"][g], p.box, n)
+            rows.append(row)
+            print(f"{name}: {n} ranks ({px}x{py}x1) planned {row['planned']:.3f} (settled: {row['settled']:.3f}), "
+                  f"poured {row['planned_poured']:.3f} (LIGGGHTS {row['poured']:.3f})", flush=True)
     return pd.DataFrame(rows)
 
 
 def report(df: pd.DataFrame) -> str:
     lines = [benchlib.header("How evenly MPI ranks share a bed's grains: the plan against LIGGGHTS"), "",
              "Balance: an even share of the grains over the busiest rank's (1: even; a run goes at the busiest rank's "
-             "pace). Planned: `campaign.read.cost.rank_balance` (what `campaign plan` prints and the cluster specs' "
-             "ranks follow); LIGGGHTS: its `Nlocal` mean over max after the pour, one step.", "",
-             "| case | grains | ranks | grid | planned | LIGGGHTS | busiest rank's grains |", "|---|---|---|---|---|---|---|"]
+             "pace). Planned: `campaign.read.cost.rank_balance`, of the settled bed (what `campaign plan` prints and "
+             "the cluster specs' ranks follow) and of the grains as poured into the insertion column (its radius); "
+             "LIGGGHTS: its `Nlocal` mean over max once they are poured, one step; settled: the grains of the case's "
+             "settled bed (its run's bed.dump, where the runs folder holds it) counted on the same slabs.", "",
+             "| case | grains | ranks | grid | planned (settled) | settled bed | planned (poured) | LIGGGHTS (poured) |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in df.itertuples():
-        lines.append(f"| {r.case} | {r.grains:,} | {r.ranks} | {r.grid} | {r.planned:.3f} | {r.liggghts:.3f} | "
-                     f"{r.busiest:,.0f} |")
-    worst = (df["planned"] - df["liggghts"]).abs().max()
-    lines += ["", f"The plan's balance is within {worst:.3f} of LIGGGHTS' at every case and rank count. "
+        settled = "—" if math.isnan(r.settled) else f"{r.settled:.3f}"
+        lines.append(f"| {r.case} | {r.grains:,} | {r.ranks} | {r.grid} | {r.planned:.3f} | {settled} | "
+                     f"{r.planned_poured:.3f} | {r.poured:.3f} |")
+    poured = (df["planned_poured"] - df["poured"])
+    settled = (df["planned"] - df["settled"]).dropna()
+    lines += ["", f"Poured: the plan is {poured.min():+.3f} to {poured.max():+.3f} from LIGGGHTS' count (the grid and "
+              "its cuts are LIGGGHTS' own; what differs is the grains' place: the pour keeps each grain's centre a "
+              "radius from the planes and the column's wall, which thins the slabs along them)."
+              + (f" Settled: the plan is {settled.min():+.3f} to {settled.max():+.3f} from the settled beds' count."
+                 if len(settled) else " No settled bed of these cases in the runs folder: not counted."), "",
               "A whole bed centred on its box is cut evenly on 2 and 4 ranks; a quarter sector loads the rank "
               "holding the axis, and a refined quarter's fine cup (a third of its grains in a corner) the more so: "
-              "such beds are worth 2 ranks a run at most, a whole bed 16 (the rule: the most ranks at 0.6 or better; "
-              "bench/benchlib.py submit_lines, the cluster specs' `--ranks-per-run`).", ""]
+              "such beds are worth 2 ranks a run at most, a whole bed or a homogeneous quarter 16 (the rule: the most "
+              "ranks at 0.6 or better; bench/benchlib.py submit_lines, the cluster specs' `--ranks-per-run`).", ""]
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument("--ranks", default="2,4,16", help="comma-separated rank counts")
+    ap.add_argument("--runs", default=None, help="runs folder holding the cases' settled beds, if any (default "
+                    "$CAMPAIGN_RUNS, else runs/)")
     ap.add_argument("--work", default=None, help="scratch folder for the decks (default: a temporary one)")
     args = ap.parse_args(argv)
     ranks = [int(n) for n in args.ranks.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
-        df = measure(ranks, Path(args.work or tmp))
+        df = measure(ranks, Path(args.work or tmp), benchlib.runs_root(args.runs))
     return benchlib.write_results("balance", df, report)
 
 

@@ -1,6 +1,7 @@
 """Reduced scenes: a symmetric sector between frictionless planes, and a locally refined bed (fine grains around the
 impactor's path, coarser beyond), planned (pure) and run on the real LIGGGHTS (tiny scenes)."""
 
+import dataclasses
 import json
 import math
 import sys
@@ -231,8 +232,9 @@ def test_the_plan_s_mpi_balance_of_a_refined_quarter_is_liggghts_own_count(tmp_p
                    level="standard", v_c=(1.0,))  # the grain-size axis' scene at R/d 4.5: ~5,300 grains
     p = make_plan(spec, "any").beds[0].params
     assert len(p.zones) == 2
+    poured = dataclasses.replace(p, bed_radius=p.insert_radius)  # LIGGGHTS counts the grains as poured, one step
     for ranks in (2, 4):
         mean, most = balance.count(balance.poured_deck(p), ranks, tmp_path / str(ranks))
         assert mean == pytest.approx(p.n_grains_estimate / ranks, rel=0.05)  # every planned grain poured
-        assert mean / most == pytest.approx(rank_balance(p, ranks), abs=0.03)
+        assert mean / most == pytest.approx(rank_balance(poured, ranks), abs=0.03)
     assert rank_balance(p, 4) < 0.8  # the cup's corner loads its rank: a real imbalance, not a rounding
