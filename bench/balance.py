@@ -154,7 +154,7 @@ def report(df: pd.DataFrame) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ranks", default="2,4,16", help="comma-separated rank counts")
     ap.add_argument("--runs", default=None, help="runs folder holding the cases' settled beds, if any (default "
                     "$CAMPAIGN_RUNS, else runs/)")
