@@ -126,6 +126,10 @@ def measure(ranks: list[int], work: Path, root: Path | None) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _signed(x: float) -> str:
+    return f"{x:+.3f}" if round(x, 3) else "0.000"
+
+
 def report(df: pd.DataFrame) -> str:
     lines = [benchlib.header("How evenly MPI ranks share a bed's grains: the plan against LIGGGHTS"), "",
              "Balance: an even share of the grains over the busiest rank's (1: even; a run goes at the busiest rank's "
@@ -141,10 +145,11 @@ def report(df: pd.DataFrame) -> str:
                      f"{r.planned_poured:.3f} | {r.poured:.3f} |")
     poured = (df["planned_poured"] - df["poured"])
     settled = (df["planned"] - df["settled"]).dropna()
-    lines += ["", f"Poured: the plan is {poured.min():+.3f} to {poured.max():+.3f} from LIGGGHTS' count (the grid and "
-              "its cuts are LIGGGHTS' own; what differs is the grains' place: the pour keeps each grain's centre a "
-              "radius from the planes and the column's wall, which thins the slabs along them)."
-              + (f" Settled: the plan is {settled.min():+.3f} to {settled.max():+.3f} from the settled beds' count."
+    lines += ["", f"Poured: the plan is {_signed(poured.min())} to {_signed(poured.max())} from LIGGGHTS' count (the grid and "
+              "its cuts are LIGGGHTS' own; the most ranks, whose slabs are several grains wide, differ most, where the "
+              "poured column's edges are not the uniform packing the plan assumes)."
+              + (f" Settled: the plan is {_signed(settled.min())} to {_signed(settled.max())} from the settled beds' count "
+                 "(the grains the runs step for most of their time)."
                  if len(settled) else " No settled bed of these cases in the runs folder: not counted."), "",
               "A whole bed centred on its box is cut evenly on 2 and 4 ranks; a quarter sector loads the rank "
               "holding the axis, and a refined quarter's fine cup (a third of its grains in a corner) the more so: "
