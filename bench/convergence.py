@@ -996,7 +996,9 @@ REDUCTIONS = (("quarter sector (R/d 4.5, draft domain)", "sector-draft", "quarte
               ("both against the full homogeneous scene (R/d 4.5, standard domain)", "refine-standard",
                "quarter-refined-narrow", "full"),
               ("both against the full homogeneous scene (R/d 6, standard domain)", "reduced-rd6", "quarter-refined-narrow",
-               "full"))
+               "full"),
+              ("narrow refined cup in a quarter (R/d 6, standard domain)", "reduced-rd6", "quarter-refined-narrow",
+               "quarter"))
 
 
 def reductions_md(path: Path) -> list[str]:

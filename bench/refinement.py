@@ -93,8 +93,9 @@ STUDIES = {
         "reduced-rd6", "campaigns/paper/fig2-bronze-depth.toml", (2, 3, 4),
         {"full": {}, "quarter": QUARTER, "quarter-refined-narrow": NARROW}, "full",
         "Fig. 2's sphere at the standard level's domain with grains at R/d 6: the homogeneous full scene against a "
-        "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup)",
-        scene=(("r_over_d", 6.0),), **STANDARD),
+        "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup); and the refined quarter "
+        "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6",
+        scene=(("r_over_d", 6.0),), also=("quarter",), **STANDARD),
 }
 
 
