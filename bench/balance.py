@@ -36,12 +36,12 @@ import benchlib
 import convergence
 import refinement
 
-from campaign.kinds.bed import render_bed
+from campaign.kinds.bed import bed_deck_variables, render_bed
+from campaign.kinds.ranks import decomposition, rank_balance, rank_grid
 from campaign.machine import Machine
 from campaign.model.spec import parse_spec
 from campaign.outputs.bed import read_dump
 from campaign.plan import make_plan
-from campaign.read.cost import rank_balance, rank_grid
 from campaign.rundir.identity import Namer
 from campaign.rundir.layout import campaign_dir
 from campaign.rundir.state import State
@@ -68,12 +68,13 @@ def poured_deck(params) -> str:
     return text[:text.index("\n", i) + 1]
 
 
-def count(deck: str, ranks: int, work: Path) -> tuple[float, float]:
-    """(mean, most) grains a rank of LIGGGHTS running ``deck`` one step on ``ranks`` ranks."""
+def count(deck: str, ranks: int, work: Path, variables: dict | None = None) -> tuple[float, float]:
+    """(mean, most) grains a rank of LIGGGHTS running ``deck`` one step on ``ranks`` ranks (with the deck's
+    ``variables``: a bed's run passes ``bed_deck_variables``)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "in.bed").write_text(deck)
     m = Machine.from_env()
-    out = subprocess.run(m.command("in.bed", ranks), cwd=work, env={**os.environ, **m.env()},
+    out = subprocess.run(m.command("in.bed", ranks, variables), cwd=work, env={**os.environ, **m.env()},
                          capture_output=True, text=True, timeout=3600)
     found = NLOCAL.findall(out.stdout)
     if out.returncode or not found:
@@ -82,9 +83,9 @@ def count(deck: str, ranks: int, work: Path) -> tuple[float, float]:
     return mean, most
 
 
-def counted(x, y, box, ranks: int) -> float:
-    """An even share over the busiest rank's of grains at (x, y), on LIGGGHTS' slabs of ``box`` (``rank_grid``)."""
-    px, py = rank_grid(box, ranks)
+def counted(x, y, box, grid) -> float:
+    """An even share over the busiest rank's of grains at (x, y), on the ``grid`` of equal slabs of ``box``."""
+    px, py = grid
     ix = np.clip(((x - box[0]) / (box[1] - box[0]) * px).astype(int), 0, px - 1)
     iy = np.clip(((y - box[2]) / (box[3] - box[2]) * py).astype(int), 0, py - 1)
     per = np.bincount(ix * py + iy, minlength=px * py)
@@ -111,18 +112,23 @@ def measure(ranks: list[int], work: Path, root: Path | None) -> pd.DataFrame:
         dump = settled_bed(spec, p, root)
         grains = read_dump(dump) if dump else None
         for n in ranks:
-            mean, most = count(deck, n, work / f"{len(rows)}")
-            px, py = rank_grid(p.box, n)
-            row = {"case": name, "grains": p.n_grains_estimate, "sector": p.sector, "zones": len(p.zones),
-                   "ranks": n, "grid": f"{px}x{py}x1", "planned": rank_balance(p, n),
-                   "planned_poured": rank_balance(column, n), "poured": mean / most, "busiest_poured": most,
-                   "settled": math.nan}
-            if grains is not None:
-                g = grains["type"] == 1
-                row["settled"] = counted(grains["x"][g], grains["y"][g], p.box, n)
-            rows.append(row)
-            print(f"{name}: {n} ranks ({px}x{py}x1) planned {row['planned']:.3f} (settled: {row['settled']:.3f}), "
-                  f"poured {row['planned_poured']:.3f} (LIGGGHTS {row['poured']:.3f})", flush=True)
+            cut = decomposition(p, n)
+            for padded in (False, True):
+                if padded and not cut.padded:
+                    continue  # the bed's own box is the best cut: the run passes nothing
+                box, grid = (cut.box, cut.grid) if padded else (p.box, rank_grid(p.box, n))
+                mean, most = count(deck, n, work / f"{len(rows)}", bed_deck_variables(p, n) if padded else None)
+                row = {"case": name, "grains": p.n_grains_estimate, "sector": p.sector, "zones": len(p.zones),
+                       "ranks": n, "cut": "padded box" if padded else "own box", "grid": f"{grid[0]}x{grid[1]}x1",
+                       "planned": rank_balance(p, n, box, grid), "planned_poured": rank_balance(column, n, box, grid),
+                       "poured": mean / most, "busiest_poured": most, "settled": math.nan}
+                if grains is not None:
+                    g = grains["type"] == 1
+                    row["settled"] = counted(grains["x"][g], grains["y"][g], box, grid)
+                rows.append(row)
+                print(f"{name}: {n} ranks, {row['cut']} ({row['grid']}) planned {row['planned']:.3f} (settled: "
+                      f"{row['settled']:.3f}), poured {row['planned_poured']:.3f} (LIGGGHTS {row['poured']:.3f})",
+                      flush=True)
     return pd.DataFrame(rows)
 
 
@@ -137,11 +143,11 @@ def report(df: pd.DataFrame) -> str:
              "the cluster specs' ranks follow) and of the grains as poured into the insertion column (its radius); "
              "LIGGGHTS: its `Nlocal` mean over max once they are poured, one step; settled: the grains of the case's "
              "settled bed (its run's bed.dump, where the runs folder holds it) counted on the same slabs.", "",
-             "| case | grains | ranks | grid | planned (settled) | settled bed | planned (poured) | LIGGGHTS (poured) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| case | grains | ranks | cut | grid | planned (settled) | settled bed | planned (poured) | LIGGGHTS (poured) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in df.itertuples():
         settled = "—" if math.isnan(r.settled) else f"{r.settled:.3f}"
-        lines.append(f"| {r.case} | {r.grains:,} | {r.ranks} | {r.grid} | {r.planned:.3f} | {settled} | "
+        lines.append(f"| {r.case} | {r.grains:,} | {r.ranks} | {r.cut} | {r.grid} | {r.planned:.3f} | {settled} | "
                      f"{r.planned_poured:.3f} | {r.poured:.3f} |")
     poured = (df["planned_poured"] - df["poured"])
     settled = (df["planned"] - df["settled"]).dropna()

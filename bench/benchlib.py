@@ -20,11 +20,12 @@ from pathlib import Path
 import pandas as pd
 
 from campaign.errors import SetupError
+from campaign.kinds.ranks import BALANCE_RANKS, GOOD_BALANCE, decomposition, ranks_worth_asking
 from campaign.machine import Machine
 from campaign.model.spec import parse_spec
 from campaign.outputs.logstats import run_stats
 from campaign.plan import make_plan
-from campaign.read.cost import BALANCE_RANKS, GOOD_BALANCE, plan_cost, rank_balance, ranks_worth_asking
+from campaign.read.cost import plan_cost
 from campaign.read.results import _key
 from campaign.run.local import run_campaign
 from campaign.rundir.identity import git_commit
@@ -203,16 +204,16 @@ def plan_core_hours(spec) -> tuple[float, int]:
 
 def submit_lines(spec, path_name: str) -> str:
     """How a cluster spec is submitted, with the MPI ranks a run is worth: the most ranks (of 1-16) at which every
-    bed's grains are balanced ``GOOD_BALANCE`` or better over them (``campaign.read.cost.rank_balance``), and the
+    bed's grains are balanced ``GOOD_BALANCE`` or better over them (``campaign.kinds.ranks.decomposition``), and the
     worst bed's balance on 2 / 4 / 16 ranks."""
     beds = [b.params for b in make_plan(spec, "any").beds]
     ranks = min(ranks_worth_asking(p) for p in beds)
-    worst = min(beds, key=lambda p: rank_balance(p, max(BALANCE_RANKS)))
-    shares = " / ".join(f"{rank_balance(worst, n):.2f}" for n in BALANCE_RANKS)
+    worst = min(beds, key=lambda p: decomposition(p, max(BALANCE_RANKS)).balance)
+    shares = " / ".join(f"{decomposition(worst, n).balance:.2f}" for n in BALANCE_RANKS)
     return (f"  campaign submit bench/specs/{path_name} --scheduler slurm --ranks-per-run {ranks}\n"
             f"({ranks} ranks: its beds' grains are {shares} balanced on {' / '.join(map(str, BALANCE_RANKS))} ranks,\n"
-            f"LIGGGHTS 3.8 cutting the box in equal slabs without load balancing; {ranks} is the most at "
-            f"{GOOD_BALANCE:g} or better)\n")
+            f"LIGGGHTS 3.8 cutting the box in equal slabs without load balancing, the bed's box padded where\n"
+            f"no grain is so that the slabs fall where the grains are; {ranks} is the most at {GOOD_BALANCE:g} or better)\n")
 
 
 def rows_made_by(df) -> str:

@@ -176,10 +176,13 @@ class Machine:
                 return inner.replace("Version ", "").split(" by ")[0].strip()
         raise SetupError(f"{exe} -h printed no LIGGGHTS version banner")
 
-    def command(self, deck: str, ranks: int = 1) -> list[str]:
-        """The argv that runs ``deck`` in the current folder with ``ranks`` MPI ranks."""
+    def command(self, deck: str, ranks: int = 1, variables: dict[str, str] | None = None) -> list[str]:
+        """The argv that runs ``deck`` in the current folder with ``ranks`` MPI ranks, setting the deck's ``index``
+        ``variables`` (LIGGGHTS' ``-var name value``)."""
         exe = self.binary()
         core = [exe, "-in", deck, "-log", "log.liggghts"]
+        for name, value in (variables or {}).items():
+            core += ["-var", name, str(value)]
         if ranks > 1:
             mpi = shutil.which(self.mpirun)
             if not mpi:

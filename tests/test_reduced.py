@@ -12,6 +12,8 @@ import pytest
 from conftest import campaign_cli, needs_liggghts
 
 from campaign.errors import SpecError
+from campaign.kinds.bed import bed_deck_variables
+from campaign.kinds.ranks import decomposition, rank_balance
 from campaign.model import catalog
 from campaign.model.contacts import uniform_contacts, with_symmetry_planes
 from campaign.model.geometry import icosphere, impactor_stl, read_stl, sector_faces
@@ -19,7 +21,6 @@ from campaign.model.scene import FIDELITY, ZONE_ROOM, bed_zones, coarse_graining
 from campaign.model.spec import parse_spec
 from campaign.outputs.bed import plane_layering, zone_census
 from campaign.plan import make_plan
-from campaign.read.cost import rank_balance
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import balance  # noqa: E402  (bench/balance.py: the poured deck and LIGGGHTS' count of grains a rank)
@@ -237,4 +238,13 @@ def test_the_plan_s_mpi_balance_of_a_refined_quarter_is_liggghts_own_count(tmp_p
         mean, most = balance.count(balance.poured_deck(p), ranks, tmp_path / str(ranks))
         assert mean == pytest.approx(p.n_grains_estimate / ranks, rel=0.05)  # every planned grain poured
         assert mean / most == pytest.approx(rank_balance(poured, ranks), abs=0.03)
+        # as the run cuts it: the box padded where no grain is, its variables passed to the deck
+        cut = decomposition(p, ranks)
+        assert cut.padded
+        mean, most = balance.count(balance.poured_deck(p), ranks, tmp_path / f"{ranks}-padded", bed_deck_variables(p, ranks))
+        assert mean == pytest.approx(p.n_grains_estimate / ranks, rel=0.05)
+        assert mean / most > rank_balance(poured, ranks) + 0.1
+        if ranks == 2:  # one cut, through the middle of the grains; on 4 ranks, of 1,700 grains, the two cuts run
+            # close to the cup's edge, where the plan's mean densities miss by a grain (planned 0.89, LIGGGHTS 0.80)
+            assert mean / most == pytest.approx(rank_balance(poured, ranks, cut.box, cut.grid), abs=0.03)
     assert rank_balance(p, 4) < 0.8  # the cup's corner loads its rank: a real imbalance, not a rounding

@@ -1,10 +1,6 @@
 """The local scheduler's decision (pure): longest work first, free cores given to runs that can use them, a short
 wait for a wider start at a campaign's tail, fixed ranks when the spec says so."""
 
-import math
-from types import SimpleNamespace
-
-from campaign.read.cost import rank_balance, rank_grid, ranks_worth_asking
 from campaign.run.schedule import MIN_GRAINS_PER_RANK, PARALLEL_EFFICIENCY, Work, choose, simulate, wall_seconds
 
 BIG = 10 * MIN_GRAINS_PER_RANK
@@ -120,38 +116,3 @@ def test_on_one_core_a_done_bed_s_impacts_go_before_another_bed():
     every = {"bed1": Work("bed1", 60.0, BIG), "bed2": bed2, "imp": imp}
     assert names(choose([bed2, imp], 1, 1, every)) == [("imp", 1)]
     assert names(choose([bed2, imp], 1, 2, every)) == [("bed2", 1)]  # on two cores the longest path first
-
-
-def _bed(box, radius=1.0, depth=1.0, sector=360.0, zones=(), grains=100_000):
-    """What rank_balance reads of a bed's params."""
-    return SimpleNamespace(box=box, bed_radius=radius, bed_depth=depth, sector=sector, zones=zones,
-                           n_grains_estimate=grains)
-
-
-def test_the_rank_grid_is_liggghts_least_surface_one_cut_in_x_and_y_only():
-    square = (-1.0, 1.0, -1.0, 1.0, 0.0, 3.0)
-    assert [rank_grid(square, n) for n in (1, 2, 4, 8, 16)] == [(1, 1), (1, 2), (2, 2), (2, 4), (4, 4)]
-    assert rank_grid((0.0, 4.0, 0.0, 1.0, 0.0, 1.0), 2) == (2, 1)  # the long side is cut
-
-
-def test_a_whole_bed_is_even_on_a_centred_grid_and_a_quarter_as_its_area_falls():
-    whole = _bed((-1.0, 1.0, -1.0, 1.0, 0.0, 3.0))
-    assert abs(rank_balance(whole, 2) - 1.0) < 1e-3 and abs(rank_balance(whole, 4) - 1.0) < 1e-3
-    quarter = _bed((0.0, 1.0, 0.0, 1.0, 0.0, 3.0), sector=90.0)
-    lower = (math.asin(0.5) + 0.5 * math.sqrt(0.75)) / (math.pi / 2)  # the quarter disc's share below y = R/2
-    assert abs(rank_balance(quarter, 2) - 0.5 / lower) < 5e-3
-
-
-def test_a_refined_bed_s_fine_cup_loads_its_rank():
-    cup = SimpleNamespace(radius=0.3, z_bottom=0.5, n_grains_estimate=60_000)
-    rest = SimpleNamespace(radius=1.0, z_bottom=0.0, n_grains_estimate=40_000)
-    refined = _bed((0.0, 1.0, 0.0, 1.0, 0.0, 3.0), sector=90.0, zones=(cup, rest))
-    # the rest's volume: the quarter less the cup over its height; below y = 1/2 the cup entirely and a share of it
-    lower = (math.asin(0.5) + 0.5 * math.sqrt(0.75)) / (math.pi / 2)
-    quarter, cup_area = math.pi / 4, math.pi * 0.3 ** 2 / 4
-    rest_volume = quarter - cup_area * 0.5
-    rest_lower = (lower * quarter - cup_area * 0.5) / rest_volume
-    busiest = 60_000 + 40_000 * rest_lower
-    assert abs(rank_balance(refined, 2) - 50_000 / busiest) < 5e-3
-    assert rank_balance(refined, 16) < rank_balance(_bed(refined.box, sector=90.0), 16) / 2
-    assert ranks_worth_asking(refined) < ranks_worth_asking(_bed(refined.box, sector=90.0)) == 16

@@ -78,7 +78,8 @@ def cmd_plan(args) -> int:
                 b = r["balance"]
                 print(f"      on {' / '.join(map(str, b))} MPI ranks its grains are "
                       f"{' / '.join(f'{v:.2f}' for v in b.values())} balanced (an even share over the busiest "
-                      "rank's: LIGGGHTS 3.8 cuts the box in equal slabs, without load balancing)")
+                      "rank's: LIGGGHTS 3.8 cuts the box in equal slabs, without load balancing; the run pads the box "
+                      "where no grain is, so that the slabs fall where the grains are)")
     for r in rows:
         if r["kind"] == "impact":
             print(f"  {r['run']}  {r['state']:11s} {r['impactor']} v_c {r['v_c']:g} m/s g {r['g_eff']:g}: "

@@ -33,6 +33,7 @@ class RunKind:
     label: typing.Callable = lambda p: f"{p.kind} {getattr(p, 'material', '')}".strip()  # params -> readable case name
     checked: bool = False  # its reduction records checks and the post-processor's version in status.json
     bulk: BulkTest | None = None  # a bulk test a material can be calibrated on
+    deck_variables: typing.Callable | None = None  # (params, ranks) -> {LIGGGHTS -var: value}: how ranks cut the box
 
     @property
     def templates(self) -> tuple[str, ...]:

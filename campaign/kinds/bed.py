@@ -15,6 +15,7 @@ from ..rundir.identity import IDENTITY_DEFAULT, params_dict
 from ..rundir.store import atomic_write, write_json
 from .base import RunKind
 from .deck import context, render_template
+from .ranks import decomposition
 
 
 @dataclass(frozen=True)
@@ -102,5 +103,10 @@ def bed_label(p) -> str:
     return f"bed s{p.seed} ({p.n_grains_estimate:,} grains)"
 
 
+def bed_deck_variables(p: BedParams, ranks: int) -> dict[str, str]:
+    """The deck's box and grid on ``ranks`` ranks (``ranks.decomposition``: padded where that evens the grains)."""
+    return decomposition(p, ranks).deck_variables()
+
+
 KIND = RunKind("bed", BedParams, "in.bed", ("bed.restart", "bed.dump"), ("bed.json", "surface.in"), render_bed,
-               reduce_bed, label=bed_label)
+               reduce_bed, label=bed_label, deck_variables=bed_deck_variables)

@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import CampaignError
 from ..machine import Machine
 from ..rundir.identity import Namer
@@ -58,66 +56,6 @@ def impact_snapshots(p) -> int:
 
 def impact_disk_bytes(p, n_grains: int) -> float:
     return IMPACT_BYTES_FIXED + impact_snapshots(p) * SNAPSHOT_BYTES_PER_GRAIN * n_grains
-
-
-# What MPI ranks buy a bed (and the impacts on it, which read its box and grains): LIGGGHTS 3.8 cuts the box into
-# equal slabs, in x and y only (the decks' ``processors * * 1``), and has no load balancing (no ``balance`` nor
-# ``fix balance`` in Debian's build), so a run goes at the pace of the rank with the most grains.
-BALANCE_RANKS = (2, 4, 16)
-BALANCE_LATTICE = 200  # points a side of the x-y lattice the grains are counted on
-GOOD_BALANCE = 0.6  # a rank count is worth asking for while its busiest rank holds at most 1 / 0.6 of an even share
-
-
-def rank_grid(box, ranks: int) -> tuple[int, int]:
-    """The (Px, Py) grid LIGGGHTS picks for ``processors * * 1`` on ``box`` (LAMMPS' ProcMap one-level grid: of
-    the factorisations Px x Py = ranks, the least sub-domain surface; the first found, Px ascending, on a tie)."""
-    xprd, yprd, zprd = box[1] - box[0], box[3] - box[2], box[5] - box[4]
-    best = None
-    for px in range(1, ranks + 1):
-        if ranks % px:
-            continue
-        py = ranks // px
-        surf = xprd * yprd / px / py + xprd * zprd / px + yprd * zprd / py
-        if best is None or surf < best[0]:
-            best = (surf, px, py)
-    return best[1], best[2]
-
-
-def rank_balance(p, ranks: int) -> float:
-    """A bed's grains over ``ranks`` MPI ranks: an even share over the busiest rank's share (1: balanced).
-
-    The grains are counted on a lattice over the box's x-y: a column at radius r (inside the bed and its sector)
-    holds each zone's grains over the heights that zone fills there (a refined bed's cups, finest first, each from
-    its bottom up to the next finer one's), at the zone's mean number density; a homogeneous bed, one zone."""
-    x0, x1, y0, y1 = p.box[:4]
-    n = BALANCE_LATTICE
-    x = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
-    y = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
-    xx, yy = np.meshgrid(x, y, indexing="ij")
-    r = np.hypot(xx, yy)
-    inside = r < p.bed_radius
-    if p.sector < 360:  # the sector lies between the planes x = 0 and y = 0 (a half: y >= 0)
-        inside &= yy >= 0
-        if p.sector <= 90:
-            inside &= xx >= 0
-    zones = [(z.radius, z.z_bottom, z.n_grains_estimate) for z in p.zones] or [(p.bed_radius, 0.0, p.n_grains_estimate)]
-    heights, top = [], np.full(r.shape, p.bed_depth)
-    for k, (radius, z_bottom, _) in enumerate(zones):
-        mine = inside & ((r < radius) | (k == len(zones) - 1))
-        h = np.where(mine, np.maximum(top - (0.0 if k == len(zones) - 1 else z_bottom), 0.0), 0.0)
-        heights.append(h)
-        top = np.where(mine, np.minimum(top, 0.0 if k == len(zones) - 1 else z_bottom), top)
-    grains = sum(g * h / h.sum() for (_, _, g), h in zip(zones, heights) if h.sum() > 0)
-    px, py = rank_grid(p.box, ranks)
-    ix = np.minimum(((xx - x0) / (x1 - x0) * px).astype(int), px - 1)
-    iy = np.minimum(((yy - y0) / (y1 - y0) * py).astype(int), py - 1)
-    per_rank = np.bincount((ix * py + iy).ravel(), weights=grains.ravel(), minlength=px * py)
-    return float(per_rank.mean() / per_rank.max()) if per_rank.max() > 0 else 1.0
-
-
-def ranks_worth_asking(p, candidates=(1, 2, 4, 8, 16)) -> int:
-    """The most of ``candidates`` ranks on which the bed's balance is ``GOOD_BALANCE`` or better."""
-    return max(c for c in candidates if c == 1 or rank_balance(p, c) >= GOOD_BALANCE)
 
 
 @dataclass(frozen=True)

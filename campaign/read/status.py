@@ -16,6 +16,7 @@ from pathlib import Path
 from ..errors import CampaignError, ReadError, SetupError
 from ..kinds import kind_of, label_of, load_params
 from ..kinds.impact import is_stale
+from ..kinds.ranks import BALANCE_RANKS, decomposition
 from ..machine import Machine
 from ..model.scene import test_level_note
 from ..plan import DOMAIN_FLAGS, STEP_FLAGS, make_plan, redo_plans
@@ -24,8 +25,8 @@ from ..rundir.integrity import Damage, check
 from ..rundir.layout import campaign_dir, case_label, runs_of
 from ..rundir.state import State
 from ..rundir.store import campaign_lock, effective_state, read_json, read_status, verified_state
-from .cost import (BALANCE_RANKS, bed_disk_bytes, bed_particle_steps, core_seconds, core_seconds_left, eta_seconds,
-                   expected_steps, impact_disk_bytes, rank_balance, run_costs)
+from .cost import (bed_disk_bytes, bed_particle_steps, core_seconds, core_seconds_left, eta_seconds, expected_steps,
+                   impact_disk_bytes, run_costs)
 from .progress import heartbeat_of, progress_of, runner_note
 from .scheduler import reconcile
 
@@ -56,7 +57,7 @@ def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
                      "timestep": p.timestep, "steps_min": p.min_settle_steps, "steps_cap": p.max_settle_steps,
                      "particle_steps": psteps, "core_seconds": core_seconds(p, p.n_grains_estimate, machine),
                      "disk_bytes": bed_disk_bytes(p), "sector": p.sector,
-                     "balance": {n: rank_balance(p, n) for n in BALANCE_RANKS},
+                     "balance": {n: decomposition(p, n).balance for n in BALANCE_RANKS},
                      "zones": [{"radius": z.radius, "z_bottom": z.z_bottom, "grains": z.n_grains_estimate,
                                 "grain_diameters": [d for d, _ in z.grain_bins]} for z in p.zones]})
     for imp in plan.impacts:

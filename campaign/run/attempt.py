@@ -97,7 +97,7 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
         for stale in kind.outputs + kind.derived:
             remove_file(rd / stale)
         try:
-            cmd = machine.command(kind.deck, ranks)
+            cmd = machine.command(kind.deck, ranks, kind.deck_variables(params, ranks) if kind.deck_variables else None)
         except SetupError as exc:
             return write_status(rd, State.FAILED, reason="missing-binary", detail=str(exc), attempts=attempts)
         if machine.exposed(ranks):
