@@ -448,3 +448,15 @@ def test_the_scorecard_command_at_the_grain_level_plans_the_axis_scene_and_the_c
     text = convergence.level_scorecard_md(9.0)
     assert "--replicates 3" in command and f"`{command} --run -j 2`" in text
     assert f"fig2-bronze-depth {costs['fig2-bronze-depth']:.1f}" in text and f"({sum(costs.values()):.0f} core" in text
+
+
+def test_the_padded_box_timing_pairs_each_own_run_with_the_padded_run_after_it():
+    import balance
+
+    rows = [{"case": "c", "grains": 1000, "ranks": 2, "steps": 100, "pair": k, "cut": cut, "loop_s": s, "wall_s": s + 2}
+            for k, (own, pad) in enumerate([(30.0, 20.0), (60.0, 21.0), (28.0, 21.0)])
+            for cut, s in (("own box", own), ("padded box", pad))]
+    text = balance.report_time(pd.DataFrame(rows).assign(**benchlib.provenance()))
+    # pair by pair 0.667, 0.35, 0.75: the median ratio, not the ratio of medians (30 / 21 = 0.70)
+    assert "loop 0.667 (median; 0.350-0.750)" in text
+    assert "| own box | 30.0 (28.0-60.0) | 32.0 |" in text and "| padded box | 21.0 (20.0-21.0) | 23.0 |" in text
