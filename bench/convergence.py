@@ -415,7 +415,10 @@ def by_fineness(ax: Axis, s: pd.DataFrame) -> pd.DataFrame:
 
 
 def verdict(ax: Axis, s: pd.DataFrame, q: str) -> dict:
-    """Converged (the last two points agree within their scatter) or the trend, per subject and v_c."""
+    """Converged (the last two points agree within their scatter) or the trend, per subject and v_c.  A point of
+    one seed has no scatter to agree within: it is left out while two points with scatter remain."""
+    if "n" in s.columns and (s["n"] < 2).any() and (s["n"] >= 2).sum() >= 2:
+        s = s[s["n"] >= 2]
     s = by_fineness(ax, s)
     vals, ses = s[f"{q}_mean"].to_numpy(), s[f"{q}_se"].to_numpy()
     last, prev = vals[-1], vals[-2] if len(vals) > 1 else math.nan
@@ -782,6 +785,9 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
                     if vd["extrapolation"]:
                         e = vd["extrapolation"]
                         word += f"; extrapolated {fmt(q, e['q_inf'])} (p = {e['p']:.2g})"
+                    lone = [v for v in vals if ((sv.value == v) & (sv.n < 2)).any()]
+                    if lone and (sv.n >= 2).sum() >= 2:
+                        word += f" (without {', '.join(map(str, lone))}: one seed, no scatter yet)"
                     lines.append(f"| {v_c:g} | {q} | " + " | ".join(cells) +
                                  f" | {100 * vd['change_last']:+.1f} % | {100 * vd['change_total']:+.1f} % | {word} |")
             cost = " | ".join(f"{v}: {cost_cell(s[s.value == v])}" for v in vals)
@@ -810,13 +816,17 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
 def real_beads_md(summ: pd.DataFrame) -> list[str]:
     """The grain-size axes extrapolated to the paper's beads (R/d = REAL_R_OVER_D) and to h -> 0, with the spread
     of the fit through the points drawn within their standard errors; where an axis has fewer than three points,
-    says so."""
+    says so.  Only points with every seed of the axis enter a fit (as in ``grain_level``: a point short of its
+    seeds has no scatter to carry into the spread); those left out are named."""
     lines = []
     for name in ORDER:
         ax = AXES[name]
         if ax.key != "r_over_d" or name not in set(summ.study):
             continue
         s_ax = summ[summ.study == name]
+        complete = s_ax.groupby(["subject", "value"])["n"].transform("min") >= len(ax.seeds)
+        waiting = sorted({(r.subject, float(r.x), int(r.n)) for r in s_ax[~complete].itertuples()})
+        s_ax = s_ax[complete]
         rows = []
         for (subject, v_c), s in s_ax.groupby(["subject", "v_c"]):
             s = by_fineness(ax, s)
@@ -840,6 +850,10 @@ def real_beads_md(summ: pd.DataFrame) -> list[str]:
                   f"{EXTRAPOLATION_DRAWS} sets of the points drawn within their standard errors.\n",
                   "| subject | v_c | quantity | points | finest point | at the real beads (16-84 %) | q_inf | p | note |",
                   "|---|---|---|---|---|---|---|---|---|", *rows, ""]
+        if waiting:
+            lines += ["Not in the fit until they have every seed (" + str(len(ax.seeds)) + "): "
+                      + "; ".join(f"{subject} R/d {x:g} ({n} seed{'s' if n > 1 else ''} so far)"
+                                  for subject, x, n in waiting) + ".", ""]
     return lines
 
 

@@ -460,3 +460,32 @@ def test_the_padded_box_timing_pairs_each_own_run_with_the_padded_run_after_it()
     # pair by pair 0.667, 0.35, 0.75: the median ratio, not the ratio of medians (30 / 21 = 0.70)
     assert "loop 0.667 (median; 0.350-0.750)" in text
     assert "| own box | 30.0 (28.0-60.0) | 32.0 |" in text and "| padded box | 21.0 (20.0-21.0) | 23.0 |" in text
+
+
+def test_a_grain_size_point_short_of_its_seeds_stays_out_of_the_extrapolation_and_is_named():
+    import convergence
+
+    rows = []
+    for x, seeds in ((4.5, 3), (6.0, 3), (9.0, 3), (12.0, 1)):
+        for seed in range(1, seeds + 1):
+            for v_c in (1.0, 3.0, 5.0):
+                d = 0.08 - 0.1 / x + 0.001 * seed + (0.05 if x == 12.0 else 0.0)  # R/d 12's one seed far off
+                rows.append({"study": "grains-standard", "subject": "sphere", "value": str(x), "x": x, "seed": seed,
+                             "v_c": v_c, "n_grains": 1000, "core_s": 1.0, "bed_core_s": 1.0, "flags": "",
+                             **{q: (d * v_c if q == "d" else 0.05) for q in convergence.QUANTITIES}})
+    text = "\n".join(convergence.real_beads_md(convergence.summarise(pd.DataFrame(rows))))
+    assert "Not in the fit until they have every seed (3): sphere R/d 12 (1 seed so far)." in text
+    d_rows = [line for line in text.splitlines() if line.startswith("| sphere | 3 | d |")]
+    assert d_rows and all("| 3 |" in line for line in d_rows)  # three points: 4.5, 6 and 9, not the lone seed
+
+
+def test_a_point_of_one_seed_is_shown_but_not_judged_converged_against():
+    import convergence
+
+    ax = convergence.AXES["grains-standard"]
+    s = pd.DataFrame([{"x": 6.0, "value": "6.0", "n": 3, "d_mean": 5.0, "d_se": 0.05},
+                      {"x": 9.0, "value": "9.0", "n": 3, "d_mean": 5.05, "d_se": 0.05},
+                      {"x": 12.0, "value": "12.0", "n": 1, "d_mean": 9.0, "d_se": float("nan")}])
+    vd = convergence.verdict(ax, s, "d")
+    assert vd["converged"] and vd["last"] == 5.05  # 6 and 9 agree; 12's lone seed is not a point to agree with
+    assert not convergence.verdict(ax, s.assign(n=3, d_se=0.05), "d")["converged"]  # with its scatter it is judged
