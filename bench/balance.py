@@ -42,7 +42,7 @@ import convergence
 import refinement
 
 from campaign.kinds.bed import bed_deck_variables, render_bed
-from campaign.kinds.ranks import decomposition, rank_balance, rank_grid
+from campaign.kinds.ranks import balance_on, decomposition, rank_balance, rank_grid
 from campaign.machine import Machine
 from campaign.model.spec import parse_spec
 from campaign.outputs.bed import read_dump
@@ -53,6 +53,7 @@ from campaign.rundir.state import State
 from campaign.rundir.store import effective_state
 
 NLOCAL = re.compile(r"^Nlocal:\s+(\S+) ave (\S+) max (\S+) min", re.M)
+LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps", re.M)
 POURED = 'print "CAMPAIGN inserted'
 MAX_GRAINS = 150_000  # the largest bed of a case's first seed up to this many grains is counted
 
@@ -73,28 +74,26 @@ def poured_deck(params) -> str:
     return text[:text.index("\n", i) + 1]
 
 
-def count(deck: str, ranks: int, work: Path, variables: dict | None = None) -> tuple[float, float]:
-    """(mean, most) grains a rank of LIGGGHTS running ``deck`` one step on ``ranks`` ranks (with the deck's
-    ``variables``: a bed's run passes ``bed_deck_variables``)."""
+def run_deck(deck: str, ranks: int, work: Path, variables: dict | None, pattern: re.Pattern) -> tuple[tuple, float]:
+    """LIGGGHTS running ``deck`` in ``work`` on ``ranks`` ranks (with the deck's ``variables``: a bed's run passes
+    ``bed_deck_variables``): (the last match of ``pattern`` in what it printed, the whole process' wall seconds)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "in.bed").write_text(deck)
     m = Machine.from_env()
+    t0 = time.perf_counter()
     out = subprocess.run(m.command("in.bed", ranks, variables), cwd=work, env={**os.environ, **m.env()},
-                         capture_output=True, text=True, timeout=3600)
-    found = NLOCAL.findall(out.stdout)
+                         capture_output=True, text=True, timeout=7200)
+    wall = time.perf_counter() - t0
+    found = pattern.findall(out.stdout)
     if out.returncode or not found:
         raise SystemExit(f"LIGGGHTS on {ranks} ranks in {work} failed:\n{(out.stdout + out.stderr)[-2000:]}")
-    mean, most, _ = map(float, found[-1])
-    return mean, most
+    return found[-1], wall
 
 
-def counted(x, y, box, grid) -> float:
-    """An even share over the busiest rank's of grains at (x, y), on the ``grid`` of equal slabs of ``box``."""
-    px, py = grid
-    ix = np.clip(((x - box[0]) / (box[1] - box[0]) * px).astype(int), 0, px - 1)
-    iy = np.clip(((y - box[2]) / (box[3] - box[2]) * py).astype(int), 0, py - 1)
-    per = np.bincount(ix * py + iy, minlength=px * py)
-    return float(per.mean() / per.max())
+def count(deck: str, ranks: int, work: Path, variables: dict | None = None) -> tuple[float, float]:
+    """(mean, most) grains a rank of LIGGGHTS running ``deck`` one step on ``ranks`` ranks."""
+    (mean, most, _), _ = run_deck(deck, ranks, work, variables, NLOCAL)
+    return float(mean), float(most)
 
 
 def settled_bed(spec, p, root: Path | None) -> Path | None:
@@ -129,7 +128,7 @@ def measure(ranks: list[int], work: Path, root: Path | None) -> pd.DataFrame:
                        "poured": mean / most, "busiest_poured": most, "settled": math.nan}
                 if grains is not None:
                     g = grains["type"] == 1
-                    row["settled"] = counted(grains["x"][g], grains["y"][g], box, grid)
+                    row["settled"] = balance_on(grains["x"][g], grains["y"][g], np.ones(int(g.sum())), box, grid)
                 rows.append(row)
                 print(f"{name}: {n} ranks, {row['cut']} ({row['grid']}) planned {row['planned']:.3f} (settled: "
                       f"{row['settled']:.3f}), poured {row['planned_poured']:.3f} (LIGGGHTS {row['poured']:.3f})",
@@ -137,22 +136,10 @@ def measure(ranks: list[int], work: Path, root: Path | None) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps", re.M)
-
-
 def timed(deck: str, ranks: int, work: Path, variables: dict | None) -> tuple[float, float]:
     """(LIGGGHTS' loop seconds of the deck's last run, the whole process' wall seconds) on ``ranks`` ranks."""
-    work.mkdir(parents=True, exist_ok=True)
-    (work / "in.bed").write_text(deck)
-    m = Machine.from_env()
-    t0 = time.perf_counter()
-    out = subprocess.run(m.command("in.bed", ranks, variables), cwd=work, env={**os.environ, **m.env()},
-                         capture_output=True, text=True, timeout=7200)
-    wall = time.perf_counter() - t0
-    found = LOOP.findall(out.stdout)
-    if out.returncode or not found:
-        raise SystemExit(f"LIGGGHTS on {ranks} ranks in {work} failed:\n{(out.stdout + out.stderr)[-2000:]}")
-    return float(found[-1][0]), wall
+    (loop, _, _), wall = run_deck(deck, ranks, work, variables, LOOP)
+    return float(loop), wall
 
 
 def measure_time(steps: int, repeats: int, ranks: int, work: Path) -> pd.DataFrame:

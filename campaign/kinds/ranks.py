@@ -69,12 +69,20 @@ def grain_map(p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return x, y, np.asarray(grains, dtype=float)
 
 
-def _balance_of(x, y, grains, box, grid) -> float:
+def balance_on(x, y, weights, box, grid) -> float:
+    """An even share over the busiest rank's of ``weights`` at the points (x, y), on the ``grid`` of equal slabs of
+    ``box`` (each point on the rank whose slab holds it, as LIGGGHTS assigns a grain)."""
     px, py = grid
-    ix = np.clip(np.floor((x - box[0]) / (box[1] - box[0]) * px).astype(int), 0, px - 1)
-    iy = np.clip(np.floor((y - box[2]) / (box[3] - box[2]) * py).astype(int), 0, py - 1)
-    per_rank = np.bincount((ix[:, None] * py + iy[None, :]).ravel(), weights=grains.ravel(), minlength=px * py)
+    ix = np.clip(np.floor((np.asarray(x) - box[0]) / (box[1] - box[0]) * px).astype(int), 0, px - 1)
+    iy = np.clip(np.floor((np.asarray(y) - box[2]) / (box[3] - box[2]) * py).astype(int), 0, py - 1)
+    per_rank = np.bincount((ix * py + iy).ravel(), weights=np.asarray(weights, float).ravel(), minlength=px * py)
     return float(per_rank.mean() / per_rank.max()) if per_rank.max() > 0 else 1.0
+
+
+def _balance_of(x, y, grains, box, grid) -> float:
+    """``balance_on`` of the lattice's grains (``grain_map``)."""
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    return balance_on(xx, yy, grains, box, grid)
 
 
 def rank_balance(p, ranks: int, box=None, grid=None) -> float:
