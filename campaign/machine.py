@@ -49,6 +49,10 @@ IMPACT_STOP_FRACTION = 0.329
 IMPACT_STEP_S = 2.52e-3
 IMPACT_STARTUP_S = 0.0
 
+# A settling bed leaves a checkpoint this often (minutes of its expected pace; bed.checkpoint.0 / .1 in turn): a run
+# stopped by a killed runner, a session's end or a batch job's time limit goes on from it and loses less than this.
+CHECKPOINT_MINUTES = 10.0
+
 # Open MPI 4.1 / PMIx on one host: ranks talk through shared memory (vader) and themselves; the run-time's
 # out-of-band channel and PMIx's listener only on the loopback interface, IPv4 only.
 LOOPBACK_MPI = {
@@ -61,6 +65,18 @@ LOOPBACK_MPI = {
     "PMIX_MCA_ptl_tcp_disable_ipv6_family": "1",
 }
 _LO_UP = 'ip link set lo up && exec "$@"'
+
+
+def _minutes(text: str) -> float:
+    """$CAMPAIGN_CHECKPOINT_MINUTES: a number of minutes, 0 or more (0: no checkpoints); else a SetupError naming it."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0 or value == float("inf"):
+        raise SetupError(f"$CAMPAIGN_CHECKPOINT_MINUTES={text!r}: minutes between a settling bed's checkpoints, "
+                         "a number 0 or more (0: none)")
+    return value
 
 
 @functools.lru_cache(maxsize=None)
@@ -97,6 +113,7 @@ class Machine:
     impact_step_s: float = IMPACT_STEP_S
     impact_startup_s: float = IMPACT_STARTUP_S
     loopback: bool = True  # a run of this machine: MPI on shared memory and loopback only (LOOPBACK_MPI)
+    checkpoint_minutes: float = CHECKPOINT_MINUTES  # a settling bed leaves a checkpoint this often (0: never)
 
     def env(self) -> dict[str, str]:
         """What a run's environment adds: the loopback MPI settings the user's environment does not set."""
@@ -132,6 +149,8 @@ class Machine:
             m = replace(m, liggghts=os.environ["CAMPAIGN_LIGGGHTS"])
         if os.environ.get("CAMPAIGN_MPIRUN"):
             m = replace(m, mpirun=os.environ["CAMPAIGN_MPIRUN"])
+        if os.environ.get("CAMPAIGN_CHECKPOINT_MINUTES"):
+            m = replace(m, checkpoint_minutes=_minutes(os.environ["CAMPAIGN_CHECKPOINT_MINUTES"]))
         return m
 
     def binary(self) -> str:

@@ -34,6 +34,11 @@ class RunKind:
     checked: bool = False  # its reduction records checks and the post-processor's version in status.json
     bulk: BulkTest | None = None  # a bulk test a material can be calibrated on
     deck_variables: typing.Callable | None = None  # (params, ranks) -> {LIGGGHTS -var: value}: how ranks cut the box
+    # a kind whose deck leaves checkpoints (a bed while it settles): (run_dir, params) -> the verified checkpoint an
+    # attempt goes on from, or None; (params, ranks, machine, checkpoint) -> its deck's -var values; its files
+    resume: typing.Callable | None = None
+    checkpoint_variables: typing.Callable | None = None
+    checkpoints: tuple[str, ...] = ()
 
     @property
     def templates(self) -> tuple[str, ...]:

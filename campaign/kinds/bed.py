@@ -2,19 +2,27 @@
 
 Its reduction measures the settled bed (free surface, solid fraction, bulk density: ``bed.json``) and
 writes the ``surface.in`` the impact decks include.
+
+A bed that settles for long leaves a checkpoint every ``Machine.checkpoint_minutes`` (``bed.checkpoint.0`` and ``.1``
+in turn; writing one leaves the settling step for step as it was), and an attempt after one that was stopped
+(a killed runner, a requeued batch job, a not-settled bed given more time) goes on from the last of them its screen
+says LIGGGHTS finished writing, at the timestep still in force (``resume``).
 """
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..model.contacts import Contacts
 from ..outputs.bed import measure_bed
 from ..rundir.identity import IDENTITY_DEFAULT, params_dict
+from ..rundir.integrity import SCREEN, sha256_of
 from ..rundir.store import atomic_write, write_json
 from .base import RunKind
-from .deck import context, render_template
+from .deck import context, fmt_num, render_template
 from .ranks import decomposition
 
 
@@ -113,5 +121,53 @@ def bed_deck_variables(p: BedParams, ranks: int) -> dict[str, str]:
     return decomposition(p, ranks).deck_variables()
 
 
+CHECKPOINTS = ("bed.checkpoint.0", "bed.checkpoint.1", "bed.checkpoint.0.sha256", "bed.checkpoint.1.sha256")
+# printed by the deck once write_restart has returned: the file is whole
+CHECKPOINT_RE = re.compile(r"^CAMPAIGN checkpoint step (\d+) timestep (\S+) file bed\.checkpoint\.([01])[ \t]*$",
+                           re.MULTILINE)
+
+
+def last_checkpoint(run_dir: Path, params: BedParams) -> dict | None:
+    """The checkpoint a new attempt of a bed goes on from: the last one the screen of the attempt before says
+    LIGGGHTS finished writing, if it was written at the timestep now in force (a halved step starts afresh) and its
+    file is the one the deck took the digest of; else None (an older line's file may be the one a killed write was
+    overwriting; a restart file cut short can make LIGGGHTS write without end)."""
+    try:
+        text = (Path(run_dir) / SCREEN).read_text(errors="replace")
+    except FileNotFoundError:
+        return None
+    found = list(CHECKPOINT_RE.finditer(text))
+    if not found:
+        return None
+    step, timestep, slot = found[-1].groups()
+    path = Path(run_dir) / CHECKPOINTS[int(slot)]
+    if timestep != fmt_num(params.timestep) or not path.is_file():
+        return None
+    try:
+        recorded = (path.parent / f"{path.name}.sha256").read_text().split()
+    except (FileNotFoundError, UnicodeDecodeError):
+        return None
+    if not recorded or recorded[0] != sha256_of(path):
+        return None
+    return {"step": int(step), "slot": int(slot), "file": path.name, "sha256": recorded[0]}
+
+
+def checkpoint_every(params: BedParams, ranks: int, machine) -> int:
+    """Steps between a settling bed's checkpoints: ``machine.checkpoint_minutes`` at its expected pace, whole checks
+    (0: none, when the bed would settle sooner at most or the machine asks for none)."""
+    if machine.checkpoint_minutes <= 0:
+        return 0
+    steps = machine.checkpoint_minutes * 60.0 * machine.throughput_bed * ranks / max(1, params.n_grains_estimate)
+    every = math.ceil(steps / params.check_every) * params.check_every
+    return every if every < params.max_settle_steps - params.min_settle_steps else 0
+
+
+def checkpoint_variables(params: BedParams, ranks: int, machine, checkpoint: dict | None) -> dict[str, str]:
+    """The deck's -var values: how often it leaves a checkpoint, and the one it goes on from (-1: none)."""
+    return {"checkpoint_every": str(checkpoint_every(params, ranks, machine)),
+            "resume_slot": str(checkpoint["slot"] if checkpoint else -1)}
+
+
 KIND = RunKind("bed", BedParams, "in.bed", ("bed.restart", "bed.dump"), ("bed.json", "surface.in"), render_bed,
-               reduce_bed, label=bed_label, deck_variables=bed_deck_variables)
+               reduce_bed, label=bed_label, deck_variables=bed_deck_variables, resume=last_checkpoint,
+               checkpoint_variables=checkpoint_variables, checkpoints=CHECKPOINTS)

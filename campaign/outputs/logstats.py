@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from ..rundir.integrity import SCREEN, screen_parts
+
 LOOP_RE = re.compile(r"^Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", re.MULTILINE)
 
 
@@ -22,7 +24,11 @@ def loop_stats(text: str) -> dict:
 
 
 def run_stats(run_dir: Path) -> dict:
-    try:
-        return loop_stats((Path(run_dir) / "stdout.txt").read_text(errors="replace"))
-    except FileNotFoundError:
-        return loop_stats("")
+    """``loop_stats`` of a run's screen and of the screens of the attempts it went on from (all the work it cost)."""
+    texts = []
+    for path in (*screen_parts(run_dir), Path(run_dir) / SCREEN):
+        try:
+            texts.append(path.read_text(errors="replace"))
+        except FileNotFoundError:
+            pass
+    return loop_stats("\n".join(texts))

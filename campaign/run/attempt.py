@@ -96,8 +96,12 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
             atomic_write(rd / fname, text)
         for stale in kind.outputs + kind.derived:
             remove_file(rd / stale)
+        checkpoint = keep_or_clear_checkpoints(rd, kind, params)
+        variables = dict(kind.deck_variables(params, ranks)) if kind.deck_variables else {}
+        if kind.checkpoint_variables is not None:
+            variables.update(kind.checkpoint_variables(params, ranks, machine, checkpoint))
         try:
-            cmd = machine.command(kind.deck, ranks, kind.deck_variables(params, ranks) if kind.deck_variables else None)
+            cmd = machine.command(kind.deck, ranks, variables or None)
         except SetupError as exc:
             return write_status(rd, State.FAILED, reason="missing-binary", detail=str(exc), attempts=attempts)
         if machine.exposed(ranks):
@@ -105,9 +109,12 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
                 "while this run lasts (one rank a run would not: ranks_per_run = 1)")
         token = process.new_token()
         write_status(rd, State.RUNNING, runner=process.record(os.getpid()), child=None, started=time.time(),
-                     command=cmd, attempt=attempt, ranks=ranks, **(provenance or {}))
-        if announce or attempt > 1:
-            log(f"  start {task.name} ({ranks} rank{'s' if ranks > 1 else ''}{f', attempt {attempt}' if attempt > 1 else ''})")
+                     command=cmd, attempt=attempt, ranks=ranks, resumed_from=checkpoint, **(provenance or {}))
+        if announce or attempt > 1 or checkpoint:
+            how = [f"{ranks} rank{'s' if ranks > 1 else ''}"] + ([f"attempt {attempt}"] if attempt > 1 else [])
+            if checkpoint:
+                how.append(f"from its checkpoint at step {checkpoint['step']:,}")
+            log(f"  start {task.name} ({', '.join(how)})")
         rc, runner_cls, wall = launch(cmd, rd, hang_timeout, stop, env={process.TOKEN_VAR: token, **machine.env()},
                                       on_start=lambda pid: write_status(rd, State.RUNNING,
                                                                         child=process.record(pid, token)))
@@ -122,7 +129,8 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
         else:
             verdict = failures.classify(rc, screen, logtext, present)
         record = {"attempt": attempt, "exit_status": rc, "wall_time": wall, "timestep": params.timestep,
-                  "class": verdict.cls, "lines": list(verdict.lines), "warnings": list(verdict.warnings)}
+                  "class": verdict.cls, "lines": list(verdict.lines), "warnings": list(verdict.warnings),
+                  **({"resumed_from_step": checkpoint["step"]} if checkpoint else {})}
         if verdict.ok:
             try:
                 summary = kind.reduce(rd, params)
@@ -131,6 +139,8 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
                 record.update({"class": verdict.cls, "lines": list(verdict.lines)})
             else:
                 attempts.append(record)
+                for name in kind.checkpoints:  # done: its checkpoints are not needed again
+                    remove_file(rd / name)
                 digests = integrity.record(rd, integrity.names_to_record(kind, tuple(rendered)))
                 return write_status(rd, State.DONE, reason=None, exit_status=rc, wall_time=wall, finished=time.time(),
                                     attempts=attempts, warnings=list(verdict.warnings), child=None,
@@ -149,6 +159,22 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
         log(f"  {task.name}: {verdict.cls} ({'; '.join(verdict.lines)[:120]}); retry {attempt + 1} with {action}")
         params = new_params
     raise AssertionError("unreachable")
+
+
+def keep_or_clear_checkpoints(rd, kind, params) -> dict | None:
+    """Before an attempt: the checkpoint it goes on from (``kind.resume``), the screen of the attempt before kept
+    beside it as the next ``stdout.part<n>.txt`` (its loop times are part of the run's cost); or, with none to go on
+    from, no checkpoint and no earlier part left (the attempt starts afresh)."""
+    checkpoint = kind.resume(rd, params) if kind.resume is not None else None
+    if checkpoint:
+        n = len(integrity.screen_parts(rd)) + 1
+        os.replace(rd / integrity.SCREEN, rd / integrity.SCREEN_PART.format(n))
+        return checkpoint
+    for name in kind.checkpoints:
+        remove_file(rd / name)
+    for part in integrity.screen_parts(rd):
+        remove_file(part)
+    return None
 
 
 def summary_cls(exc: Exception) -> str:

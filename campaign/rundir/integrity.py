@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 SCREEN = "stdout.txt"
+SCREEN_PART = "stdout.part{}.txt"  # the screen of an attempt a checkpointed run went on from (1, 2, ...)
 INPUTS = ("params.json", "effective.json")
 
 
@@ -42,6 +43,13 @@ def sha256_of(path: Path, chunk: int = 1 << 20) -> str:
                 break
             h.update(block)
     return h.hexdigest()
+
+
+def screen_parts(run_dir: Path) -> list[Path]:
+    """The screens of the attempts a run went on from, in order (``SCREEN_PART``)."""
+    head, tail = SCREEN_PART.split("{}")
+    numbered = [(p.name[len(head):-len(tail)], p) for p in Path(run_dir).glob(SCREEN_PART.format("*"))]
+    return [p for n, p in sorted((int(n), p) for n, p in numbered if n.isdigit())]
 
 
 def names_to_record(kind, rendered: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
