@@ -96,10 +96,21 @@ class Axis:
     late: tuple = ()  # values run after every other axis (the costliest points)
     level: str = ""  # the axis varies from this fidelity level as users run it ("": from BASE, the old draft)
     scene: tuple = ()  # ((key, value), ...): the level's [scene] overrides every point of the axis shares
+    point_scene: tuple = ()  # ((value, ((key, v), ...)), ...): what some points add to it
+
+    def scene_at(self, value) -> dict:
+        """The [scene] of the point at ``value``: the axis' own, what the point adds, and the knob."""
+        return {**dict(self.scene), **dict(dict(self.point_scene).get(value, ())), self.key: value}
 
     def values_for(self, subject: str) -> tuple:
         return self.disk_values if subject == "disk" and self.disk_values is not None else self.values
 
+
+# The finest points' beds settle at the floor of the beads' rolling model: their fine cup never comes below the
+# threshold (the cdt model stirs grains at rest: bench/results/settle_floor.md), so past 4x its minimum steps a bed is
+# settled below 10x it.  The coarser points' beds all settled by the threshold before 4x (at most 3.36x: the same
+# beds with this rule, step for step; tests/test_settle_floor.py).
+FINE_FLOOR = (("settle_floor", 10.0), ("settle_floor_after", 4.0))
 
 AXES = {a.name: a for a in (
     Axis("radius", "wall_factor", (3.0, 4.5, 6.0, REAL), "R", "inverse", disk_values=(3.0, 4.5, 6.0, 9.0),
@@ -117,6 +128,7 @@ AXES = {a.name: a for a in (
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
     Axis("grains-standard", "r_over_d", (4.5, 6.0, 9.0, 12.0), "R/d_mean near the impactor", "inverse",
          seeds=(1, 2, 3), subjects=("sphere",), level="standard", scene=tuple(sorted(GRAIN_REDUCTION.items())),
+         point_scene=tuple((v, FINE_FLOOR) for v in (12.0, 18.0)),
          note="the grain size at the standard level (the one to compare with the paper) as users run it, with the "
               "catalogue's glass beads (no beads calibrated on measured contacts exist: their issue is blocked), in a "
               "quarter sector with the level's grains in a cup around the impactor's path and coarser beyond "
@@ -132,7 +144,7 @@ def point_spec(subject: str, axis: Axis, value, grain_wall: float | None = None)
         return {"name": "convergence", "fidelity": axis.level,
                 "description": f"convergence study: {axis.name} = {value} ({subject})",
                 "bed": {"material": "glass-beads", "container": "pvc-bucket", "share_ratio": 1e12},
-                "scene": {**dict(axis.scene), axis.key: value},
+                "scene": axis.scene_at(value),
                 "sweep": {"impactor": [sub["impactor"]], "v_c": sub["v_c"], "g_eff": [9.81], "seed": list(axis.seeds)},
                 "run": {"max_retries": 2, "hang_timeout": 3600.0}}
     scene = dict(BASE)

@@ -91,6 +91,9 @@ def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_re
         sector=fid.sector,
         zones=(pour_zones(zones, seeds, mat.bulk_density, depth, insert_zlo, column, scene.grain_density,
                           fid.settle_ke, fid.refine_ratio) if len(zones) > 1 else ()),
+        settle_floor=fid.settle_floor,
+        floor_after_steps=(int(math.ceil(fid.settle_floor_after * min_steps / check_every)) * check_every
+                           if fid.settle_floor > 0 else 0),
     )
 
 

@@ -75,6 +75,10 @@ def cmd_plan(args) -> int:
                          f"r < {z['radius'] * 100:.1f} cm, above {z['z_bottom'] * 100:.1f} cm")
                 print(f"      zone {k + 1}: {z['grains']:>7d} grains (d = {ds} mm), {where}; settled below "
                       f"{z['settle_ke']:.3g} J a grain (its own grains' m g d)")
+            if r["settle_floor"] > 0:
+                print(f"      still settling past step {r['floor_after_steps']:,} (of {r['steps_min']:,} at least, "
+                      f"{r['steps_cap']:,} at most): settled once below {r['settle_floor']:g}x its threshold "
+                      "(the floor of a rolling model whose grains at rest never come below it)")
             if r["sector"] < 360 or r["zones"]:  # a whole homogeneous bed is cut evenly; a reduced one is not
                 b = r["balance"]
                 print(f"      on {' / '.join(map(str, b))} MPI ranks its grains are "

@@ -79,6 +79,10 @@ class BedParams:
     sector: float = field(default=360.0, metadata={IDENTITY_DEFAULT: 360.0})
     # a refined bed's zones, finest first (empty: a homogeneous bed of grain_bins, poured at once)
     zones: tuple[BedZone, ...] = field(default=(), metadata={IDENTITY_DEFAULT: ()})
+    # past this step a bed still settling is settled once below settle_floor x its threshold (each zone its own;
+    # 0: never): the floor of a rolling model whose grains at rest never come below the threshold (Fidelity)
+    settle_floor: float = field(default=0.0, metadata={IDENTITY_DEFAULT: 0.0})
+    floor_after_steps: int = field(default=0, metadata={IDENTITY_DEFAULT: 0})
 
     kind = "bed"
     templates = ("bed.in.j2",)  # entry templates of its decks (identity hashes their closure)
@@ -104,9 +108,23 @@ def measure(run_dir: Path, params) -> dict:
                        params.grain_density, sector=params.sector, zones=zones)
 
 
+SETTLED_RE = re.compile(r"^CAMPAIGN settled step (\d+)", re.MULTILINE)
+AT_FLOOR_RE = re.compile(r"^CAMPAIGN settled at the floor step (\d+)", re.MULTILINE)
+
+
+def how_settled(run_dir: Path) -> dict:
+    """The step a bed settled at, and whether by its threshold or at its rolling model's floor (its screen)."""
+    try:
+        text = (Path(run_dir) / SCREEN).read_text(errors="replace")
+    except FileNotFoundError:
+        return {}
+    settled = SETTLED_RE.search(text)
+    return {"settled_step": int(settled.group(1)), "settled_at_floor": bool(AT_FLOOR_RE.search(text))} if settled else {}
+
+
 def reduce_bed(run_dir: Path, params) -> dict:
     run_dir = Path(run_dir)
-    m = measure(run_dir, params)
+    m = {**measure(run_dir, params), **how_settled(run_dir)}
     write_json(run_dir / "bed.json", m)
     atomic_write(run_dir / "surface.in", f"variable z_surface equal {m['z_surface']:.9g}\n")
     return {"bed": m}

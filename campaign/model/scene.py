@@ -68,6 +68,12 @@ class Fidelity:
     # zones of grains refine_ratio (<= 2) times coarser a step, each cup refine_ratio times wider and deeper.
     refine_steps: int = 0
     refine_ratio: float = 2.0
+    # The floor of a rolling model whose grains at rest never come below the threshold (the catalogue beads' cdt
+    # stirs a bed at rest: bench/results/settle_floor.md): a bed still settling past settle_floor_after x its minimum
+    # settling steps is settled once below settle_floor x its threshold (0: never; a bed settled by its threshold
+    # before then is the same bed, step for step, as without it).
+    settle_floor: float = 0.0
+    settle_floor_after: float = 4.0
     refine_radius_factor: float = 1.5
     refine_depth_factor: float = 1.5
 

@@ -60,8 +60,8 @@ TOP_KEYS = {"name", "fidelity", "description", "bed", "sweep", "run", "output", 
 SCENE_RANGES = {"r_over_d": (1.0, 50.0), "wall_factor": (1.0, 20.0), "bottom_factor": (0.5, 20.0),
                 "dt_fraction": (0.01, 0.5), "settle_ke": (1e-8, 1e-2), "wall_depth_factor": (0.0, 5.0),
                 "stiffen_above": (0.0, 10.0), "refine_ratio": (1.0, 2.0), "refine_radius_factor": (0.0, 20.0),
-                "refine_depth_factor": (0.0, 20.0)}
-SCENE_CLOSED = {"wall_depth_factor", "stiffen_above"}  # keys whose range includes its low end (0: off)
+                "refine_depth_factor": (0.0, 20.0), "settle_floor": (0.0, 1000.0), "settle_floor_after": (1.0, 100.0)}
+SCENE_CLOSED = {"wall_depth_factor", "stiffen_above", "settle_floor"}  # keys whose range includes its low end (0: off)
 SCENE_INT_RANGES = {"n_size_bins": (1, 12), "mesh_level": (1, 6), "refine_steps": (0, 3)}  # integers in [lo, hi]
 SCENE_CHOICES = {"sector": SECTORS}  # keys of a few allowed numbers
 OUTPUT_KEYS = {"snapshot_interval"}

@@ -57,6 +57,7 @@ def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
                      "timestep": p.timestep, "steps_min": p.min_settle_steps, "steps_cap": p.max_settle_steps,
                      "particle_steps": psteps, "core_seconds": core_seconds(p, p.n_grains_estimate, machine),
                      "disk_bytes": bed_disk_bytes(p), "sector": p.sector,
+                     "settle_floor": p.settle_floor, "floor_after_steps": p.floor_after_steps,
                      "balance": {n: decomposition(p, n).balance for n in BALANCE_RANKS},
                      "zones": [{"radius": z.radius, "z_bottom": z.z_bottom, "grains": z.n_grains_estimate,
                                 "grain_diameters": [d for d, _ in z.grain_bins], "settle_ke": z.settle_ke}
