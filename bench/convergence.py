@@ -940,9 +940,9 @@ LEVEL_REPLICATES = 3
 
 
 def level_scene(x: float) -> dict:
-    """The [scene] of the grain-size axis' point at R/d ``x``: the axis' reductions and its grains."""
-    ax = AXES[GRAIN_AXIS]
-    return {**dict(ax.scene), ax.key: float(x)}
+    """The [scene] of the grain-size axis' point at R/d ``x``: the axis' reductions, its grains (and at the finest
+    points the settling floor)."""
+    return AXES[GRAIN_AXIS].scene_at(float(x))
 
 
 def level_scorecard(x: float) -> tuple[str, dict[str, float]]:
