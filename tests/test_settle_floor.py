@@ -15,6 +15,7 @@ from campaign.kinds.bed import how_settled, render_bed
 from campaign.machine import Machine
 from campaign.model.spec import load_spec, parse_spec
 from campaign.plan import make_plan
+from campaign.read.cost import expected_steps
 from campaign.rundir.identity import params_dict
 from campaign.run.attempt import execute_run
 from campaign.run.tasks import Task
@@ -51,6 +52,14 @@ def test_the_floor_comes_after_the_stated_multiple_of_the_minimum_steps_in_whole
 def test_a_bad_floor_is_refused_naming_the_key(scene, key):
     with pytest.raises(SpecError, match=key):
         spec_with(scene)
+
+
+def test_a_bed_given_a_floor_is_priced_to_the_step_it_acts_from():
+    plain = make_plan(spec_with({}), "any").beds[0].params
+    floored = make_plan(spec_with({"settle_floor": 10.0, "settle_floor_after": 4.0}), "any").beds[0].params
+    m = Machine()
+    assert expected_steps(plain, m) == pytest.approx(plain.min_settle_steps * m.settle_steps_factor)
+    assert expected_steps(floored, m) == floored.floor_after_steps > expected_steps(plain, m)
 
 
 def test_plan_says_when_the_floor_acts(tmp_path):

@@ -28,10 +28,13 @@ SNAPSHOT_BYTES_PER_GRAIN = 130.0
 
 def expected_steps(p, machine) -> float:
     """The steps a bed or an impact is expected to run: a bed its pour's minimum steps x the machine's settling factor
-    (then settled; a bed poured with a lower friction settles again once the material's is restored), an impact
-    the machine's stop fraction of its step cap (it stops once at rest)."""
+    (then settled; a bed poured with a lower friction settles again once the material's is restored), or, given a
+    settling floor, at least the step past which the floor acts (a bed is given a floor because its grains are not
+    expected to come below the threshold); an impact the machine's stop fraction of its step cap (it stops once at
+    rest)."""
     if p.kind == "bed":
-        return float(p.min_settle_steps * machine.settle_steps_factor + p.resettle_steps)
+        settle = max(p.min_settle_steps * machine.settle_steps_factor, p.floor_after_steps if p.settle_floor > 0 else 0)
+        return float(settle + p.resettle_steps)
     return float(p.max_steps * machine.impact_stop_fraction)
 
 
