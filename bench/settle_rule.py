@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 import benchlib
+
+from campaign.kinds.bed import how_settled
 
 OLD = benchlib.RESULTS / "settle_fine_units.csv"
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
@@ -78,7 +79,6 @@ def core(s: float) -> str:
     return "-" if np.isnan(s) else f"{s:,.0f}"
 
 
-SETTLED_RE = re.compile(r"^CAMPAIGN settled step (\d+)", re.MULTILINE)
 
 
 def refined_beds(runs: Path) -> pd.DataFrame:
@@ -89,14 +89,12 @@ def refined_beds(runs: Path) -> pd.DataFrame:
         p = json.loads(params_file.read_text())["params"]
         if not p.get("zones") or "settle_ke" not in p["zones"][0]:
             continue
-        text = (params_file.parent / "stdout.txt").read_text(errors="replace") \
-            if (params_file.parent / "stdout.txt").exists() else ""
-        m = SETTLED_RE.search(text)
-        if not m:
+        step = how_settled(params_file.parent).get("settled_step")
+        if step is None:
             continue
         out.append({"bed": f"{params_file.parent.parent.name}/{params_file.parent.name}",
                     "grains": sum(z["n_grains_estimate"] for z in p["zones"]), "seed": p["seed"],
-                    "settled_step": int(m.group(1)), "min_steps": p["min_settle_steps"],
+                    "settled_step": step, "min_steps": p["min_settle_steps"],
                     "core_s": benchlib.cost_of(params_file.parent)["core_seconds"]})
     return pd.DataFrame(out)
 

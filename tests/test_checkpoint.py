@@ -4,7 +4,6 @@ the work of every attempt counted in its cost.  Pure logic, then the real LIGGGH
 import dataclasses
 import hashlib
 import re
-import shutil
 import threading
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from campaign.model.spec import load_spec
 from campaign.outputs.logstats import run_stats
 from campaign.plan import make_plan
 from campaign.run.attempt import execute_run
-from campaign.run.tasks import Task, tasks_for
+from campaign.run.tasks import Task
 
 SETTLED_RE = re.compile(r"^CAMPAIGN settled step (\d+) ke_mean (\S+)", re.MULTILINE)
 
@@ -112,14 +111,16 @@ def test_a_run_s_cost_counts_the_screens_of_the_attempts_it_went_on_from(tmp_pat
 
 # ---------------------------------------------------------------- the real LIGGGHTS
 
-def bed_task(root: Path, name: str, **changes) -> Task:
-    """The tiny campaign's bed as a task of its own folder, its parameters changed."""
-    m = Machine()
-    plan = make_plan(load_spec(REPO / "campaigns" / "tiny.toml"), m.version())
-    (bed,), _ = tasks_for(plan, root / "tiny", m.version(), prepare=False)
+def bed_task(root: Path, name: str, base, **changes) -> Task:
+    """The tiny campaign's bed (``base``) as a task of its own folder, its parameters changed."""
     rd = root / name
     rd.mkdir(parents=True)
-    return Task(name, rd, dataclasses.replace(bed.params, **changes), ())
+    return Task(name, rd, dataclasses.replace(base, **changes), ())
+
+
+def short_bed(root: Path, name: str, base) -> Task:
+    """The tiny bed given too little time to settle: it stops not settled after three checkpoints a check apart."""
+    return bed_task(root, name, base, max_settle_steps=base.min_settle_steps + 4 * base.check_every)
 
 
 def settled(rd: Path):
@@ -127,8 +128,8 @@ def settled(rd: Path):
 
 
 @needs_liggghts
-def test_checkpoints_leave_the_settling_bed_step_for_step_as_it_was(tmp_path):
-    plain, saved = bed_task(tmp_path, "plain"), bed_task(tmp_path, "saved")
+def test_checkpoints_leave_the_settling_bed_step_for_step_as_it_was(tmp_path, bed_params):
+    plain, saved = bed_task(tmp_path, "plain", bed_params), bed_task(tmp_path, "saved", bed_params)
     stop = threading.Event()
     a = execute_run(plain, Machine(checkpoint_minutes=0), 1, 0, 300, stop, lambda m: None)
     b = execute_run(saved, Machine(checkpoint_minutes=1e-4), 1, 0, 300, stop, lambda m: None)
@@ -140,12 +141,9 @@ def test_checkpoints_leave_the_settling_bed_step_for_step_as_it_was(tmp_path):
 
 
 @needs_liggghts
-def test_a_bed_given_more_time_goes_on_from_its_checkpoint(tmp_path):
-    probe = bed_task(tmp_path, "probe")
-    p = probe.params
-    shutil.rmtree(probe.run_dir)
-    # too little time to settle: the first attempt stops not settled, after three checkpoints
-    task = bed_task(tmp_path, "short", max_settle_steps=p.min_settle_steps + 4 * p.check_every)
+def test_a_bed_given_more_time_goes_on_from_its_checkpoint(tmp_path, bed_params):
+    p = bed_params
+    task = short_bed(tmp_path, "short", p)
     log = []
     st = execute_run(task, Machine(checkpoint_minutes=1e-4), 1, 4, 300, threading.Event(), log.append)
     first, second = st["attempts"][:2]
@@ -162,11 +160,8 @@ def test_a_bed_given_more_time_goes_on_from_its_checkpoint(tmp_path):
 
 
 @needs_liggghts
-def test_a_damaged_checkpoint_starts_the_bed_afresh(tmp_path):
-    probe = bed_task(tmp_path, "probe")
-    p = probe.params
-    shutil.rmtree(probe.run_dir)
-    task = bed_task(tmp_path, "cut", max_settle_steps=p.min_settle_steps + 4 * p.check_every)
+def test_a_damaged_checkpoint_starts_the_bed_afresh(tmp_path, bed_params):
+    task = short_bed(tmp_path, "cut", bed_params)
     m = Machine(checkpoint_minutes=1e-4)
     st = execute_run(task, m, 1, 0, 300, threading.Event(), lambda s: None)
     assert st["state"] == "failed" and st["reason"] == "not-settled"
