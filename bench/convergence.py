@@ -57,7 +57,7 @@ from campaign.model.spec import parse_spec, spec_toml
 from campaign.plan import Plan, make_plan
 from campaign.read.status import plan_rows
 from campaign.run.local import run_plan
-from campaign.rundir.store import read_meta
+from campaign.rundir.store import read_json, read_meta
 from campaign.science import scorecard as paper
 
 QUANTITIES = ("d", "t_c", "a_peak", "a_stop")
@@ -308,6 +308,7 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
                          "bed_radius": r["bed_radius"], "timestep": r["timestep"],
                          **{q: r[q] for q in QUANTITIES}, "flags": r["flags"] if isinstance(r["flags"], str) else "",
                          "impact_core_s": imp["core_seconds"], "bed_core_s": bed["core_seconds"],
+                         "bed_at_floor": _bed_at_floor(bed_dir),
                          "core_s": imp["core_seconds"] + bed["core_seconds"] / n_share,
                          "case_key": keys.get((round(float(r["v_c"]), 6), int(r["seed"]))), **prov})
     # what earlier sessions measured and committed, for the points whose runs are not on this disk
@@ -318,6 +319,12 @@ def collect(studies, subjects, root: Path, grain_wall: float) -> pd.DataFrame:
 
 def _bed_of(run_dir: Path) -> str:
     return read_meta(run_dir)["params"]["bed_dir"]
+
+
+def _bed_at_floor(bed_dir: Path) -> bool:
+    """Whether a done bed settled at its rolling model's floor (bed.json, ``kinds.bed.how_settled``), not by its
+    threshold."""
+    return bool(read_json(bed_dir / "bed.json").get("settled_at_floor", False))
 
 
 def _sizing_of_subject_r(R: float) -> dict:
@@ -352,13 +359,72 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         beds = g.drop_duplicates("seed")["bed_core_s"]  # one bed a seed, shared by its speeds (NaN: none known)
         row["bed_core_s_min"], row["bed_core_s_max"] = float(beds.min()), float(beds.max())
         row["flags"] = ",".join(sorted({f for fl in g["flags"] for f in str(fl).split(",") if f and f != "nan"}))
+        floor = g.drop_duplicates("seed")["bed_at_floor"] if "bed_at_floor" in g else pd.Series(dtype=object)
+        row["n_floor"] = int(floor.fillna(False).astype(bool).sum())  # beds settled at the floor (rows before: none)
         for q in QUANTITIES:
             v = g[q].to_numpy(float)
             row[f"{q}_mean"] = float(np.nanmean(v))
             row[f"{q}_sd"] = float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else math.nan
             row[f"{q}_se"] = row[f"{q}_sd"] / math.sqrt(np.isfinite(v).sum()) if np.isfinite(v).sum() > 1 else math.nan
         out.append(row)
-    return pd.DataFrame(out)
+    return with_floor_bound(pd.DataFrame(out))
+
+
+FLOOR_AXIS = "settle"  # the axis that measured what a bed settled ten times higher does to the quantities
+FLOOR_QUANTITIES = ("d", "t_c")
+
+
+def floor_bias(summ: pd.DataFrame) -> dict[tuple[float, str], float]:
+    """{(v_c, quantity): relative bound} of what settling at the floor may do to a sphere's quantity.  A bed at the
+    floor is settled once every zone is below ``settle_floor`` (FINE_FLOOR: 10) x its threshold, so it may hold up to
+    10x the threshold's kinetic energy where a bed settled by its threshold holds at most 1x: the settle axis
+    measured the same factor, 1e-5 against 1e-6 m g d (the draft's grains, three seeds), and the bound is what it
+    measured, |q(1e-5) / q(1e-6) - 1|, or the scatter of that change where the change is smaller (a difference
+    within the scatter is no difference, but no smaller bound either).  Empty without the settle axis' two points."""
+    factor = dict(FINE_FLOOR)["settle_floor"]
+    s = summ[(summ.study == FLOOR_AXIS) & (summ.subject == "sphere")] if len(summ) else summ
+    out = {}
+    for v_c, g in (s.groupby("v_c") if len(s) else ()):
+        lo = g[np.isclose(g.x, g.x.min())]
+        hi = g[np.isclose(g.x, g.x.min() * factor)]
+        if lo.empty or hi.empty:
+            continue
+        lo, hi = lo.iloc[0], hi.iloc[0]
+        for q in FLOOR_QUANTITIES:
+            change = hi[f"{q}_mean"] / lo[f"{q}_mean"] - 1
+            scatter = abs(hi[f"{q}_mean"] / lo[f"{q}_mean"]) * math.hypot(_rel(hi[f"{q}_se"], hi[f"{q}_mean"]),
+                                                                          _rel(lo[f"{q}_se"], lo[f"{q}_mean"]))
+            out[(round(float(v_c), 6), q)] = max(abs(float(change)), float(np.nan_to_num(scatter)))
+    return out
+
+
+def fit_se(s: pd.DataFrame, q: str) -> pd.Series:
+    """What an extrapolation draws each point within: its standard error and the floor's bound
+    (``with_floor_bound``), or its standard error alone in a summary made without them."""
+    return s[f"{q}_se_all"] if f"{q}_se_all" in s else s[f"{q}_se"]
+
+
+def with_floor_bound(summ: pd.DataFrame) -> pd.DataFrame:
+    """The summary with ``{q}_floor`` (the floor's bound on a point some of whose beds settled at the floor,
+    ``floor_bias`` x its mean; 0 elsewhere) and ``{q}_se_all`` (its standard error and that bound in quadrature:
+    what an extrapolation draws the point within).  A point at the floor at a speed the settle axis did not measure
+    is an error: its bound is unknown."""
+    if summ.empty:
+        return summ
+    bias = floor_bias(summ)
+    summ = summ.copy()
+    at_floor = summ["n_floor"].fillna(0).to_numpy() > 0
+    unknown = sorted({float(v) for v, f in zip(summ["v_c"], at_floor) if f
+                      and any((round(float(v), 6), q) not in bias for q in FLOOR_QUANTITIES)})
+    if unknown:
+        raise ValueError(f"beds settled at the floor at v_c {unknown} m/s, where the {FLOOR_AXIS} axis measured no "
+                         f"bound (it has {sorted({v for v, _ in bias})})")
+    for q in (q for q in QUANTITIES if f"{q}_mean" in summ):
+        b = np.array([bias.get((round(float(v), 6), q), 0.0) for v in summ["v_c"]])
+        summ[f"{q}_floor"] = np.where(at_floor, b * summ[f"{q}_mean"].abs(), 0.0)
+        summ[f"{q}_se_all"] = np.hypot(np.nan_to_num(summ[f"{q}_se"].to_numpy(float), nan=0.0), summ[f"{q}_floor"])
+        summ.loc[summ[f"{q}_se"].isna() & ~at_floor, f"{q}_se_all"] = math.nan
+    return summ
 
 
 def _h(ax: Axis, x: float) -> float:
@@ -843,7 +909,7 @@ def real_beads_md(summ: pd.DataFrame) -> list[str]:
         for (subject, v_c), s in s_ax.groupby(["subject", "v_c"]):
             s = by_fineness(ax, s)
             for q in ("d", "t_c"):
-                e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), s[f"{q}_se"].tolist(), REAL_R_OVER_D)
+                e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), fit_se(s, q).tolist(), REAL_R_OVER_D)
                 finest = s.iloc[-1]
                 if e is None:
                     rows.append(f"| {subject} | {v_c:g} | {q} | {len(s)} | {fmt(q, finest[f'{q}_mean'])} | - | - | - | "
@@ -862,11 +928,28 @@ def real_beads_md(summ: pd.DataFrame) -> list[str]:
                   f"{EXTRAPOLATION_DRAWS} sets of the points drawn within their standard errors.\n",
                   "| subject | v_c | quantity | points | finest point | at the real beads (16-84 %) | q_inf | p | note |",
                   "|---|---|---|---|---|---|---|---|---|", *rows, ""]
+        lines += floor_md(summ, s_ax)
         if waiting:
             lines += ["Not in the fit until they have every seed (" + str(len(ax.seeds)) + "): "
                       + "; ".join(f"{subject} R/d {x:g} ({n} seed{'s' if n > 1 else ''} so far)"
                                   for subject, x, n in waiting) + ".", ""]
     return lines
+
+
+def floor_md(summ: pd.DataFrame, s_ax: pd.DataFrame) -> list[str]:
+    """A paragraph on the points of an axis whose beds settled at the floor, and the bound they are read with."""
+    at = s_ax[s_ax["n_floor"] > 0] if "n_floor" in s_ax else s_ax.iloc[0:0]
+    if at.empty:
+        return []
+    bias = floor_bias(summ)
+    speeds = sorted({v for v, _ in bias})
+    each = "; ".join(f"{q} " + " / ".join(f"{100 * bias[(v, q)]:.1f}" for v in speeds) + " %" for q in FLOOR_QUANTITIES)
+    pts = ", ".join(f"R/d {x:g} ({n} of {m} beds)" for x, n, m in
+                    sorted({(float(r.x), int(r.n_floor), int(r.n)) for r in at.itertuples()}))
+    return [f"Beds settled at the floor of the rolling model: {pts}. Such a bed may hold up to "
+            f"{dict(FINE_FLOOR)['settle_floor']:g}x its threshold's kinetic energy, so these points are drawn within "
+            f"their standard error and the floor's bound in quadrature: what the {FLOOR_AXIS} axis measured from 1e-5 "
+            f"to 1e-6 m g d, or its scatter where larger, at {' / '.join(f'{v:g}' for v in speeds)} m/s: {each}.\n"]
 
 
 GRAIN_AXIS = "grains-standard"  # the axis a level converged in grain size is chosen on
@@ -884,9 +967,9 @@ def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DR
     s = by_fineness(ax, s)
     if len(s) >= 3 and verdict(ax, s, q)["converged"]:
         last = s.iloc[-1]
-        m, se = float(last[f"{q}_mean"]), float(last[f"{q}_se"])
+        m, se = float(last[f"{q}_mean"]), float(fit_se(s, q).iloc[-1])
         return {"q_at": m, "q_at_lo": m - se, "q_at_hi": m + se, "how": "flat"}
-    e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), s[f"{q}_se"].tolist(), REAL_R_OVER_D,
+    e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), fit_se(s, q).tolist(), REAL_R_OVER_D,
                        draws=draws)
     return None if e is None else {**e, "how": "extrapolated"}
 
@@ -894,8 +977,8 @@ def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DR
 def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFrame:
     """Each point of the standard level's grain-size axis against the truth extrapolated to the paper's beads
     (``grain_truth`` at REAL_R_OVER_D, per speed and quantity): the worst error over d and t_c at every speed,
-    where it is, the largest |error| within the extrapolations' 16-84 % spreads (how well the error is known), the
-    point's cost a case and its fewest seeds; converged = the worst error within GRAIN_TOLERANCE.  Only points with
+    where it is, the largest |error| within the extrapolations' 16-84 % spreads and, for a point whose beds settled at
+    the floor, within its own bound (``with_floor_bound``): how well the error is known; the point's cost a case and its fewest seeds; converged = the worst error within GRAIN_TOLERANCE.  Only points with
     every seed of the axis count.  Empty while any speed and quantity has no truth (fewer than three points, or
     neither flat nor a power law through them)."""
     ax = AXES[GRAIN_AXIS]
@@ -920,7 +1003,9 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
             if r.empty:
                 break
             m = float(r.iloc[0][f"{q}_mean"])
-            ends = [m / t - 1 for t in (e["q_at_lo"], e["q_at_hi"]) if np.isfinite(t) and t]
+            floor = float(r.iloc[0].get(f"{q}_floor", 0.0))  # the point's own bound where its beds are at the floor
+            ends = [(m + sign * floor) / t - 1 for t in (e["q_at_lo"], e["q_at_hi"]) if np.isfinite(t) and t
+                    for sign in (-1, 1)]
             errs.append((m / e["q_at"] - 1, ends, v_c, q))
         else:
             worst = max(errs, key=lambda t: abs(t[0]))
@@ -994,7 +1079,7 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
               f"the paper's beads (R/d = {REAL_R_OVER_D:.0f}): the power law's value there (previous section), or, for "
               "a quantity flat along the axis (its last two points agree within their scatter: the rule every axis' "
               "converged value follows), its finest point; the largest |error| "
-              "within the extrapolations' 16-84 % spreads, and its cost a case (impact and its share of the bed, "
+              "within the extrapolations' 16-84 % spreads (and the floor's bound on a point at the floor), and its cost a case (impact and its share of the bed, "
               f"measured); converged: the worst error within {100 * GRAIN_TOLERANCE:g} %.\n",
               "| R/d | worst error (where) | within the spread | core-hours a case | grains | seeds | converged |",
               "|---|---|---|---|---|---|---|"]

@@ -386,6 +386,45 @@ def test_a_quantity_flat_along_the_grain_axis_has_its_finest_point_for_truth_not
     assert convergence.grain_level(jumpy, draws=20).empty
 
 
+def _settle_rows(d_change, t_c_change, speeds=(1.0, 3.0, 5.0), se=0.0):
+    """The settle axis' sphere points at 1e-6 and 1e-5 m g d: the second moves d and t_c by the given factors."""
+    rows = []
+    for x, f_d, f_t in ((1e-6, 1.0, 1.0), (1e-5, 1 + d_change, 1 + t_c_change)):
+        for v_c in speeds:
+            rows.append({"study": "settle", "subject": "sphere", "value": str(x), "v_c": v_c, "x": x, "n": 3,
+                         "core_s": 1.0, "n_grains": 100, "d_mean": 0.04 * f_d, "t_c_mean": 0.06 * f_t,
+                         "d_se": se, "t_c_se": se, "n_floor": 0})
+    return pd.DataFrame(rows)
+
+
+def test_a_point_whose_beds_settled_at_the_floor_is_drawn_within_the_settle_axis_bound_on_ten_times_the_energy():
+    import convergence
+
+    def law(q, x, v_c):
+        return v_c * (1 - 0.6 / x) if q == "d" else 0.05
+
+    grains = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.001).assign(n_floor=0)
+    grains.loc[grains.x == 12.0, "n_floor"] = 3
+    summ = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, -0.057)], ignore_index=True))
+    assert convergence.floor_bias(summ) == pytest.approx({(v, q): b for v in (1.0, 3.0, 5.0)
+                                                         for q, b in (("d", 0.015), ("t_c", 0.057))})
+    at = summ[(summ.study == "grains-standard") & (summ.x == 12.0)]
+    assert at.d_floor.tolist() == pytest.approx((0.015 * at.d_mean).tolist())
+    assert at.t_c_se_all.tolist() == pytest.approx([(0.001 ** 2 + (0.057 * 0.05) ** 2) ** 0.5] * 3)
+    rest = summ[(summ.study == "grains-standard") & (summ.x < 12.0)]
+    assert (rest.d_floor == 0).all() and rest.d_se_all.tolist() == pytest.approx(rest.d_se.tolist())
+    # the point's own error is known only within the floor's bound: t_c (flat, truth at R/d 12) is off by up to it
+    g = convergence.grain_level(summ, draws=20)
+    assert g.set_index("x").loc[12.0, "error_bound"] >= 0.057
+    assert "Beds settled at the floor" in "\n".join(convergence.real_beads_md(summ))
+    # a change within the settle axis' scatter bounds by the scatter, not by the (smaller) change
+    noisy = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.0, 0.0, se=0.0012)], ignore_index=True))
+    assert convergence.floor_bias(noisy)[(3.0, "d")] == pytest.approx(0.0012 * 2 ** 0.5 / 0.04)
+    # a floor point at a speed the settle axis did not measure: its bound is unknown, and said
+    with pytest.raises(ValueError, match="v_c"):
+        convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, 0.05, speeds=(1.0, 3.0))]))
+
+
 def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or_says_why_not(tmp_path):
     import ladder
 
