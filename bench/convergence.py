@@ -873,6 +873,7 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
                               for v in vals)
             lines.append(f"\nCost per case (impact + its share of the bed): {cost}.\nFlags: {flags}.\n")
     lines += real_beads_md(summ)
+    lines += held_out_md(held_out(summ))
     lines += reductions_md(path_md.with_name("refinement_diffs.csv"))
     gl = grain_level(summ)
     lines += grain_level_md(gl, summ)
@@ -959,19 +960,90 @@ GRAIN_LEVEL_COLUMNS = ["value", "x", "worst_error", "worst_at", "error_bound", "
                        "converged"]
 
 
-def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DRAWS) -> dict | None:
-    """A quantity's truth at the paper's beads along the axis, by the rule ``converged_value`` states for every axis:
-    where its last two points agree (flat along the axis) the finest point, +/- its standard error (a power law
-    through a flat, noisy quantity is noise); else the power law read at REAL_R_OVER_D (``extrapolate_to``) with
-    its spread; None where neither holds (not flat, and no power law through the points: no truth yet)."""
+def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DRAWS,
+                x_at: float = REAL_R_OVER_D) -> dict | None:
+    """A quantity's truth at the paper's beads along the axis (or its value at another R/d ``x_at``), by the rule
+    ``converged_value`` states for every axis: where its last two points agree (flat along the axis) the finest
+    point, +/- its standard error (a power law through a flat, noisy quantity is noise); else the power law read at
+    ``x_at`` (``extrapolate_to``) with its spread; None where neither holds (not flat, and no power law through the
+    points: no truth yet)."""
     s = by_fineness(ax, s)
     if len(s) >= 3 and verdict(ax, s, q)["converged"]:
         last = s.iloc[-1]
         m, se = float(last[f"{q}_mean"]), float(fit_se(s, q).iloc[-1])
         return {"q_at": m, "q_at_lo": m - se, "q_at_hi": m + se, "how": "flat"}
-    e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), fit_se(s, q).tolist(), REAL_R_OVER_D,
-                       draws=draws)
+    e = extrapolate_to(ax, s["x"].tolist(), s[f"{q}_mean"].tolist(), fit_se(s, q).tolist(), x_at, draws=draws)
     return None if e is None else {**e, "how": "extrapolated"}
+
+
+HELD_OUT_SIGMA = 2.0  # a held-out point agrees with its prediction within this many combined standard deviations
+
+
+def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFrame:
+    """The truth's rule tested on a point it did not see: per speed and quantity, ``grain_truth`` through every
+    complete point of the grain-size axis but the finest, read at the finest, against what the finest measured
+    (its mean, within its standard error and any floor bound; the prediction within half its 16-84 % spread);
+    and, while the axis has a value finer than its complete points, the same rule through all of them read there
+    (a prediction written down before that point is run).  Empty with fewer than three points to predict from."""
+    ax = AXES[GRAIN_AXIS]
+    s_ax = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) else summ
+    if len(s_ax):
+        s_ax = s_ax[s_ax.groupby("value")["n"].transform("min") >= len(ax.seeds)]
+    done = sorted(set(s_ax["x"])) if len(s_ax) else []
+    nxt = [float(v) for v in ax.values if float(v) > max(done, default=math.inf)]
+    rows = []
+    for v_c, s in (s_ax.groupby("v_c") if len(s_ax) else ()):
+        s = by_fineness(ax, s)
+        for q in GRAIN_QUANTITIES:
+            if len(s) >= 4:
+                e = grain_truth(ax, s.iloc[:-1], q, draws, x_at=float(s["x"].iloc[-1]))
+                last = s.iloc[-1]
+                m, se = float(last[f"{q}_mean"]), float(fit_se(s, q).iloc[-1])
+                row = {"v_c": v_c, "quantity": q, "points": len(s) - 1, "x": float(last["x"]), "measured": m,
+                       "measured_se": se}
+                if e is not None:
+                    sigma = math.hypot(se, (e["q_at_hi"] - e["q_at_lo"]) / 2)
+                    row.update(predicted=e["q_at"], lo=e["q_at_lo"], hi=e["q_at_hi"], how=e["how"],
+                               z=(m - e["q_at"]) / sigma if sigma > 0 else math.nan)
+                rows.append(row)
+            if nxt and len(s) >= 3:
+                e = grain_truth(ax, s, q, draws, x_at=nxt[0])
+                row = {"v_c": v_c, "quantity": q, "points": len(s), "x": nxt[0]}
+                if e is not None:
+                    row.update(predicted=e["q_at"], lo=e["q_at_lo"], hi=e["q_at_hi"], how=e["how"])
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def held_out_md(h: pd.DataFrame) -> list[str]:
+    """The held-out table: what the points before the finest predicted for it, and what it measured."""
+    if h.empty:
+        return []
+    lines = [f"## {GRAIN_AXIS}: the finest point held out\n",
+             "The rule that gives the truth at the paper's beads (a quantity flat over the last two points: the finer "
+             "one +/- its standard error; else the power law through the points, its 16-84 % spread over draws "
+             "within their standard errors), applied to the points before the finest and read at the finest R/d, "
+             "against what the finest measured (its mean +/- its standard error, and the floor's bound where its "
+             f"beds settled at the floor); agrees: within {HELD_OUT_SIGMA:g} combined standard deviations (the "
+             "prediction's as half its spread). A point not yet measured shows its prediction only: it was written "
+             "down before the point ran.\n",
+             "| v_c | quantity | from points | at R/d | predicted (range) | how | measured | agrees |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in h.itertuples():
+        q = r.quantity
+        pred = (f"{fmt(q, r.predicted)} ({fmt(q, r.lo).split()[0]}-{fmt(q, r.hi).split()[0]})"
+                if np.isfinite(getattr(r, "predicted", math.nan)) else "no rule through the points")
+        how = getattr(r, "how", None)
+        measured = getattr(r, "measured", math.nan)
+        if np.isfinite(measured):
+            meas = f"{fmt(q, measured)} +/- {fmt(q, r.measured_se).split()[0]}"
+            z = getattr(r, "z", math.nan)
+            agrees = (f"{'yes' if abs(z) <= HELD_OUT_SIGMA else 'no'} ({z:+.1f} sd)" if np.isfinite(z) else "-")
+        else:
+            meas, agrees = "not yet", "-"
+        lines.append(f"| {r.v_c:g} | {q} | {r.points} | {r.x:g} | {pred} | {how if isinstance(how, str) else '-'} "
+                     f"| {meas} | {agrees} |")
+    return lines + [""]
 
 
 def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFrame:

@@ -425,6 +425,34 @@ def test_a_point_whose_beds_settled_at_the_floor_is_drawn_within_the_settle_axis
         convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, 0.05, speeds=(1.0, 3.0))]))
 
 
+def test_the_finest_grain_point_is_held_out_against_what_the_coarser_points_predicted_for_it():
+    import convergence
+
+    def law(q, x, v_c):
+        return v_c * (1 - 0.6 / x) if q == "d" else 0.05
+
+    # three points: the next value of the axis (R/d 12) is predicted, before it runs
+    three = _grain_summ([4.5, 6.0, 9.0], law, se=0.0005)
+    h = convergence.held_out(three, draws=50)
+    assert set(h.x) == {12.0} and "measured" not in h
+    d3 = h[(h.v_c == 3.0) & (h.quantity == "d")].iloc[0]
+    assert d3.predicted == pytest.approx(3 * (1 - 0.6 / 12), rel=1e-3) and d3.how == "extrapolated"
+    assert h[(h.quantity == "t_c")].how.eq("flat").all()
+    assert "not yet" in "\n".join(convergence.held_out_md(h))
+    # four points on the same law: the finest agrees with what the other three predicted
+    four = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.0005)
+    h = convergence.held_out(four, draws=50)
+    assert set(h.x) == {12.0} and (h.points == 3).all() and (h.z.abs() <= convergence.HELD_OUT_SIGMA).all()
+    # a finest point 10 % deeper than the law: d is said not to agree, t_c (flat) still does
+    off = four.copy()
+    off.loc[off.x == 12.0, "d_mean"] *= 1.1
+    text = "\n".join(convergence.held_out_md(convergence.held_out(off, draws=50)))
+    rows = [r for r in text.splitlines() if r.startswith("| ") and "| d |" in r]
+    assert len(rows) == 3 and all("| no (" in r for r in rows)
+    assert all("| yes (" in r for r in text.splitlines() if "| t_c |" in r)
+    assert convergence.held_out(_grain_summ([4.5, 6.0], law, se=0.0005), draws=50).empty  # two points predict nothing
+
+
 def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or_says_why_not(tmp_path):
     import ladder
 
