@@ -960,6 +960,14 @@ GRAIN_LEVEL_COLUMNS = ["value", "x", "worst_error", "worst_at", "error_bound", "
                        "converged"]
 
 
+def grain_points(summ: pd.DataFrame) -> pd.DataFrame:
+    """The sphere's points of GRAIN_AXIS that have every seed of the axis: a point short of its seeds has no
+    scatter to carry into a truth or a prediction, and waits for them."""
+    ax = AXES[GRAIN_AXIS]
+    s_ax = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) else summ
+    return s_ax[s_ax.groupby("value")["n"].transform("min") >= len(ax.seeds)] if len(s_ax) else s_ax
+
+
 def grain_truth(ax: Axis, s: pd.DataFrame, q: str, draws: int = EXTRAPOLATION_DRAWS,
                 x_at: float = REAL_R_OVER_D) -> dict | None:
     """A quantity's truth at the paper's beads along the axis (or its value at another R/d ``x_at``), by the rule
@@ -986,9 +994,7 @@ def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFra
     and, while the axis has a value finer than its complete points, the same rule through all of them read there
     (a prediction written down before that point is run).  Empty with fewer than three points to predict from."""
     ax = AXES[GRAIN_AXIS]
-    s_ax = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) else summ
-    if len(s_ax):
-        s_ax = s_ax[s_ax.groupby("value")["n"].transform("min") >= len(ax.seeds)]
+    s_ax = grain_points(summ)
     done = sorted(set(s_ax["x"])) if len(s_ax) else []
     nxt = [float(v) for v in ax.values if float(v) > max(done, default=math.inf)]
     rows = []
@@ -1054,9 +1060,7 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
     every seed of the axis count.  Empty while any speed and quantity has no truth (fewer than three points, or
     neither flat nor a power law through them)."""
     ax = AXES[GRAIN_AXIS]
-    s_ax = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) else summ
-    if len(s_ax):  # a point short of its seeds has no scatter to carry into the truth: it waits for them
-        s_ax = s_ax[s_ax.groupby("value")["n"].transform("min") >= len(ax.seeds)]
+    s_ax = grain_points(summ)
     if s_ax.empty:
         return pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
     truth = {}
