@@ -360,7 +360,8 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         row["bed_core_s_min"], row["bed_core_s_max"] = float(beds.min()), float(beds.max())
         row["flags"] = ",".join(sorted({f for fl in g["flags"] for f in str(fl).split(",") if f and f != "nan"}))
         floor = g.drop_duplicates("seed")["bed_at_floor"] if "bed_at_floor" in g else pd.Series(dtype=object)
-        row["n_floor"] = int(floor.fillna(False).astype(bool).sum())  # beds settled at the floor (rows before: none)
+        # beds settled at the floor (True, or "True" read back from the CSV; rows from before the column: none)
+        row["n_floor"] = int(sum(str(v).lower() == "true" for v in floor))
         for q in QUANTITIES:
             v = g[q].to_numpy(float)
             row[f"{q}_mean"] = float(np.nanmean(v))
