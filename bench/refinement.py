@@ -91,11 +91,14 @@ STUDIES = {
         **STANDARD),
     "reduced-rd6": Study(
         "reduced-rd6", "campaigns/paper/fig2-bronze-depth.toml", (2, 3, 4),
-        {"full": {}, "quarter": QUARTER, "quarter-refined-narrow": NARROW}, "full",
+        {"full": {}, "quarter": QUARTER, "quarter-refined-narrow": NARROW,
+         "quarter-refined-narrow-2": {**NARROW, "refine_steps": 2}}, "full",
         "Fig. 2's sphere at the standard level's domain with grains at R/d 6: the homogeneous full scene against a "
-        "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup); and the refined quarter "
-        "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6",
-        scene=(("r_over_d", 6.0),), also=("quarter",), **STANDARD),
+        "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup); the refined quarter "
+        "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6; and a second coarser "
+        "zone (4x the level's grains beyond a 2x shell: `-2`) against the one-step refinement "
+        "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run",
+        scene=(("r_over_d", 6.0),), also=("quarter", "quarter-refined-narrow"), **STANDARD),
 }
 
 
