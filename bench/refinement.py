@@ -11,7 +11,8 @@ full scene of the same level.  Per variant and speed: the mean and standard devi
 and a_stop; per reduced variant and speed: its difference from the reference, the standard error of that difference
 from both variants' seed scatter, and whether it lies within two of them (a difference smaller than the scatter is
 no difference; a larger one is the reduction's error, which the convergence budget carries).  Cost: the core-seconds
-LIGGGHTS spent in its loops (beds and impacts), measured, and the grains, against the reference's.  The bed's
+LIGGGHTS spent in its loops (beds and impacts), measured (where the runner's CPU line gives less, that CPU: a
+loaded machine stretches the loops' wall time, not their work), and the grains, against the reference's.  The bed's
 layering at the planes (solid fraction within a mean diameter of the plane over the bulk's) and a refined bed's
 zone census (the share of each zone's grains that settled outside it) come from bed.json.
 

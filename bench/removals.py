@@ -96,7 +96,7 @@ def run_variant(name: str, base_task: Task, params, machine, cdir: Path, deck_ed
 
         for fname, text in render_files(params).items():
             (rd / fname).write_text(deck_edit(text) if fname == "in.impact" else text)
-        rc, cls, wall = launch(machine.command("in.impact", 1), rd, 7200, threading.Event())
+        rc, cls, wall, _ = launch(machine.command("in.impact", 1), rd, 7200, threading.Event())
         if rc != 0:
             raise RuntimeError(f"{name}: exit {rc} ({cls}); see {rd}/stdout.txt")
         reduce_impact(rd, params)

@@ -109,6 +109,21 @@ def test_a_run_s_cost_counts_the_screens_of_the_attempts_it_went_on_from(tmp_pat
     assert s["core_seconds"] == pytest.approx(40.0) and s["steps"] == 10_000
 
 
+def test_a_run_s_cost_is_the_cpu_it_was_given_where_a_loaded_machine_stretched_its_loops(tmp_path):
+    """Each screen's cores alone: its loops' core-seconds (wall x ranks), or the runner's CPU line where that is
+    less (a screen that was starved: 12 core-s of loops, 7 of CPU); a screen with more CPU than loops (set-up
+    outside the loops) and one with no CPU line (a killed runner's) count their loops."""
+    loop = "Loop time of {} on 2 procs for {} steps with 1000 atoms\n"
+    (tmp_path / "stdout.part1.txt").write_text(loop.format(6.0, 3000) + "CAMPAIGN cpu 7.000 s\n")
+    (tmp_path / "stdout.part2.txt").write_text(loop.format(4.0, 2000))
+    (tmp_path / "stdout.txt").write_text(loop.format(5.0, 5000) + "\nCAMPAIGN cpu 10.500 s\n")
+    s = run_stats(tmp_path)
+    assert s["loop_core_seconds"] == pytest.approx(30.0)
+    assert s["core_seconds"] == pytest.approx(7.0 + 8.0 + 10.0)
+    assert s["cpu_seconds"] != s["cpu_seconds"]  # unknown: one screen has no CPU line
+    assert s["particle_steps_per_core_second"] == pytest.approx(1e7 / 25.0)
+
+
 # ---------------------------------------------------------------- the real LIGGGHTS
 
 def bed_task(root: Path, name: str, base, **changes) -> Task:

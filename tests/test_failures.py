@@ -79,8 +79,25 @@ def test_a_run_suspended_longer_than_the_hang_timeout_completes(tmp_path):
             os.killpg(pid, signal.SIGCONT)
         threading.Thread(target=later, daemon=True).start()
 
-    rc, cls, wall = launch([sys.executable, "-c", script], tmp_path, 1.5, threading.Event(), on_start=suspend)
+    rc, cls, wall, cpu = launch([sys.executable, "-c", script], tmp_path, 1.5, threading.Event(), on_start=suspend)
     assert (rc, cls) == (0, None) and wall > 3.0
-    rc, cls, wall = launch([sys.executable, "-c", "import time; print('x', flush=True); time.sleep(30)"], tmp_path, 1.5,
+    # the CPU it was given, not the time it stood stopped, ends its screen
+    assert 1.0 < cpu < wall - 2.0
+    assert (tmp_path / "stdout.txt").read_text().splitlines()[-1] == f"CAMPAIGN cpu {cpu:.3f} s"
+    rc, cls, wall, _ = launch([sys.executable, "-c", "import time; print('x', flush=True); time.sleep(30)"], tmp_path, 1.5,
                            threading.Event())
     assert cls == "hang" and wall < 10
+
+
+def test_a_run_s_cpu_counts_the_processes_it_started_and_reaped(tmp_path):
+    """The CPU of a launcher's children counts (mpirun's ranks): a parent that waits on a child busy for 1 s of
+    CPU (of CPU, not of wall time: on a loaded machine it takes longer)."""
+    import sys
+    import threading
+
+    from campaign.run.process import launch
+
+    child = "import time\nwhile time.process_time() < 1.0: pass\n"
+    parent = f"import subprocess, sys\nsubprocess.run([sys.executable, '-c', {child!r}], check=True)\n"
+    rc, cls, wall, cpu = launch([sys.executable, "-c", parent], tmp_path, 60, threading.Event())
+    assert (rc, cls) == (0, None) and 1.0 < cpu < 1.0 + wall

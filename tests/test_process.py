@@ -274,7 +274,7 @@ def test_a_local_run_listens_on_loopback_only(tmp_path, ranks):
     stop, pids, result = threading.Event(), [], {}
 
     def run():
-        result["rc"], result["cls"], result["wall"] = launch(cmd, tmp_path, 600, stop, on_start=pids.append,
+        result["rc"], result["cls"], result["wall"], result["cpu"] = launch(cmd, tmp_path, 600, stop, on_start=pids.append,
                                                              env=machine.env())
 
     th = threading.Thread(target=run)

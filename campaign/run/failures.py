@@ -12,6 +12,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
+from ..rundir.integrity import screen_lines
+
 
 @dataclass(frozen=True)
 class Known:
@@ -132,7 +134,7 @@ def classify(exit_status: int | None, screen: str, log: str, outputs_present: bo
         sig = exit_status - 128
         return Verdict(False, "crash", RUNNER_CLASSES["crash"], (f"exit {exit_status}: signal {sig} ({CRASH_SIGNALS[sig]})",), warnings)
     if exit_status not in (0, None):
-        tail = tuple(ln for ln in screen.strip().splitlines()[-5:])
+        tail = tuple(screen_lines(screen)[-5:])
         return Verdict(False, "exit-status", RUNNER_CLASSES["exit-status"], tail, warnings)
     if not outputs_present:
         return Verdict(False, "missing-output", RUNNER_CLASSES["missing-output"], (), warnings)

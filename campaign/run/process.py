@@ -9,7 +9,9 @@ import subprocess
 import threading
 import time
 from pathlib import Path
+from typing import NamedTuple
 
+from ..rundir.integrity import CPU_LINE
 from ..rundir.pids import TOKEN_VAR, new_token, owns, record, session_members, valid_pid
 from ..rundir.store import read_status
 
@@ -108,11 +110,46 @@ def stall_advance(dt: float, d_cpu: float, waiting: bool) -> float:
     return 0.0 if waiting and d_cpu < STARVED_CPU_SHARE * dt else dt
 
 
+class Launched(NamedTuple):
+    """What ``launch`` saw of a run: its exit status, the class the runner found (a hang, an interrupt) or None, its
+    wall seconds, and the CPU seconds (user + system) of the process it started and every descendant that process
+    reaped (mpirun reaps its ranks): the cores the run was given, which a loaded machine makes fewer than its wall
+    time x ranks."""
+    rc: int | None
+    runner_cls: str | None
+    wall: float
+    cpu: float
+
+
+def reap(proc: subprocess.Popen, timeout: float | None = None) -> tuple[int, float] | None:
+    """Wait up to ``timeout`` seconds (None: until it ends) for ``proc`` to end and reap it with ``wait4``: (its exit
+    status as ``Popen.returncode`` gives it, its CPU seconds with its reaped descendants'), or None if it still
+    runs.  The Popen is told its status, so that it never waits for a pid that is no longer its own."""
+    end = None if timeout is None else time.monotonic() + timeout
+    while True:
+        pid, status, usage = os.wait4(proc.pid, 0 if end is None else os.WNOHANG)
+        if pid == proc.pid:
+            proc.returncode = os.waitstatus_to_exitcode(status)
+            return proc.returncode, usage.ru_utime + usage.ru_stime
+        if time.monotonic() >= end:
+            return None
+        time.sleep(min(0.05, max(0.0, end - time.monotonic())))
+
+
+def _ended(out, ended: tuple[int, float], runner_cls: str | None, t0: float) -> Launched:
+    """The ``Launched`` of a run that has ended and been reaped, its CPU seconds written as the screen's last line."""
+    rc, cpu = ended
+    out.write(("\n" + CPU_LINE.format(cpu) + "\n").encode())
+    out.flush()
+    return Launched(rc, runner_cls, time.time() - t0, cpu)
+
+
 def launch(cmd: list[str], run_dir: Path, hang_timeout: float, stop: threading.Event, on_start=None,
            env: dict | None = None):
-    """Run ``cmd`` in ``run_dir`` (with ``env`` added to the environment); returns (exit status, runner-found class
-    or None, wall time).  A hang is ``hang_timeout`` seconds without log progress, counted only while the run is
-    given the CPU (``stall_advance``).  ``on_start(pid)`` is called once the process exists."""
+    """Run ``cmd`` in ``run_dir`` (with ``env`` added to the environment); returns a ``Launched``: exit status,
+    runner-found class or None, wall time, and the CPU seconds the run's processes were given (``reap``).  A hang is
+    ``hang_timeout`` seconds without log progress, counted only while the run is given the CPU (``stall_advance``).
+    ``on_start(pid)`` is called once the process exists."""
     t0 = time.time()
     with open(run_dir / "stdout.txt", "wb") as out:
         try:
@@ -120,22 +157,19 @@ def launch(cmd: list[str], run_dir: Path, hang_timeout: float, stop: threading.E
                                     stdin=subprocess.DEVNULL, preexec_fn=_set_pdeathsig,
                                     env={**os.environ, **(env or {})})
         except FileNotFoundError:
-            return None, "missing-binary", 0.0
+            return Launched(None, "missing-binary", 0.0, 0.0)
         if on_start:
             on_start(proc.pid)
         last_size, stalled = -1, 0.0
         last_t, last_cpu = time.time(), None  # the group's CPU is read only while the log stands still
         while True:
-            try:
-                rc = proc.wait(timeout=1.0)
+            ended = reap(proc, timeout=1.0)
+            if ended is not None:
                 # a signal to the whole job (a scheduler's SIGTERM) may reach LIGGGHTS before the stop is seen
-                return rc, ("interrupted" if stop.is_set() else None), time.time() - t0
-            except subprocess.TimeoutExpired:
-                pass
+                return _ended(out, ended, "interrupted" if stop.is_set() else None, t0)
             if stop.is_set():
                 kill_group(proc.pid)
-                proc.wait()
-                return proc.returncode, "interrupted", time.time() - t0
+                return _ended(out, reap(proc), "interrupted", t0)
             size, now = _progress_size(run_dir), time.time()
             if size != last_size:
                 last_size, stalled, last_cpu = size, 0.0, None
@@ -146,5 +180,4 @@ def launch(cmd: list[str], run_dir: Path, hang_timeout: float, stop: threading.E
             last_t = now
             if stalled > hang_timeout:
                 kill_group(proc.pid)
-                proc.wait()
-                return proc.returncode, "hang", time.time() - t0
+                return _ended(out, reap(proc), "hang", t0)

@@ -17,11 +17,19 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 SCREEN = "stdout.txt"
 SCREEN_PART = "stdout.part{}.txt"  # the screen of an attempt a checkpointed run went on from (1, 2, ...)
+CPU_LINE = "CAMPAIGN cpu {:.3f} s"  # a screen's last line, written by the runner once the run has ended: the CPU
+CPU_RE = re.compile(r"^CAMPAIGN cpu ([\d.]+) s$", re.MULTILINE)  # seconds its processes were given (logstats)
+
+
+def screen_lines(screen: str) -> list[str]:
+    """A screen's lines as LIGGGHTS wrote them (without the runner's ``CPU_LINE``)."""
+    return [ln for ln in screen.strip().splitlines() if not CPU_RE.match(ln)]
 INPUTS = ("params.json", "effective.json")
 
 
