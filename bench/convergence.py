@@ -111,6 +111,11 @@ class Axis:
 # settled below 10x it.  The coarser points' beds all settled by the threshold before 4x (at most 3.36x: the same
 # beds with this rule, step for step; tests/test_settle_floor.py).
 FINE_FLOOR = (("settle_floor", 10.0), ("settle_floor_after", 4.0))
+# ... and their beds grade once more beyond the 2x shell (4x the level's grains in the outer ring): R/d 12's bed is
+# 53,818 grains instead of 96,727 (3.3 core-hours a seed by the plan instead of 5.9: one seed fits a session here).
+# Its error against the one-step refinement: bench/results/refinement.md's reduced-rd6 (`quarter-refined-narrow-2`),
+# measured at R/d 6, where the 4x grains are twice as coarse against the impactor as at R/d 12.
+FINE_GRADING = (("refine_steps", 2),)
 
 AXES = {a.name: a for a in (
     Axis("radius", "wall_factor", (3.0, 4.5, 6.0, REAL), "R", "inverse", disk_values=(3.0, 4.5, 6.0, 9.0),
@@ -128,7 +133,7 @@ AXES = {a.name: a for a in (
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
     Axis("grains-standard", "r_over_d", (4.5, 6.0, 9.0, 12.0), "R/d_mean near the impactor", "inverse",
          seeds=(1, 2, 3), subjects=("sphere",), level="standard", scene=tuple(sorted(GRAIN_REDUCTION.items())),
-         point_scene=tuple((v, FINE_FLOOR) for v in (12.0, 18.0)),
+         point_scene=tuple((v, FINE_FLOOR + FINE_GRADING) for v in (12.0, 18.0)),
          note="the grain size at the standard level (the one to compare with the paper) as users run it, with the "
               "catalogue's glass beads (no beads calibrated on measured contacts exist: their issue is blocked), in a "
               "quarter sector with the level's grains in a cup around the impactor's path and coarser beyond "
