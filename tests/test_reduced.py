@@ -176,6 +176,40 @@ def test_a_full_homogeneous_bed_keeps_its_name():
     assert "sector" not in d and "zones" not in d and "sector" not in plan.impacts[0].params.to_dict()
 
 
+def distribution_seeds(deck: str) -> dict[str, list[int]]:
+    """Each insertion of a bed deck: its own seed, its distribution's and its particle templates' (which LIGGGHTS
+    requires all different)."""
+    templates = dict(re.findall(r"^fix (pts\S+) all particletemplate/sphere (\d+)", deck, re.M))
+    dists = {m[0]: [int(m[1])] + [int(templates[t]) for t in m[2].split()[::2]]
+             for m in re.findall(r"^fix (pdd\S*) all particledistribution/discrete/numberbased (\d+) \d+ (.*)$", deck,
+                                 re.M)}
+    return {m[0]: [int(m[1])] + dists[m[2]]
+            for m in re.findall(r"^fix (ins\S*) all insert/pack seed (\d+) distributiontemplate (\S+)", deck, re.M)}
+
+
+@pytest.mark.parametrize("scene", [{"refine_steps": 2}, {"refine_steps": 3}, {"n_size_bins": 11},
+                                   {"refine_steps": 1, "n_size_bins": 9}])
+def test_every_insertion_s_seeds_differ_as_liggghts_requires(scene):
+    """A third and fourth zone, and ten bins or more, once drew a particle template's seed equal to a zone's own (or
+    ran past the bed's primes): LIGGGHTS refused the deck."""
+    plan = make_plan(spec_of({"sector": 90, "wall_factor": 8.0, "bottom_factor": 4.0, **scene}, level="standard",
+                             v_c=(3.0,)), "v")
+    bed = plan.beds[0].params
+    deck = render_bed(bed)["in.bed"]
+    seen = distribution_seeds(deck)
+    assert len(seen) == max(1, len(bed.zones))
+    for ins, seeds in seen.items():
+        assert len(seeds) == len(set(seeds)) == 2 + int(scene.get("n_size_bins", 6)), ins
+        assert all(10000 < x < 2 ** 31 for x in seeds)
+
+
+def test_the_first_two_zones_keep_the_bed_s_own_template_seeds():
+    """Where nothing collides, the templates take the bed's primes as they always did: those decks are unchanged."""
+    bed = make_plan(spec_of({"sector": 90, "refine_steps": 1}, level="standard", v_c=(3.0,)), "v").beds[0].params
+    seen = distribution_seeds(render_bed(bed)["in.bed"])
+    assert [s[2:] for s in seen.values()] == [list(bed.seeds[3:9])] * 2
+
+
 # ---------------------------------------------------------------- pure: what the settled bed tells
 
 def test_plane_layering_sees_ordered_grains_at_a_wall():
@@ -267,6 +301,25 @@ def test_a_refined_bed_runs_with_its_zones_apart(tmp_path):
     (imp,) = runs_of(tmp_path, "refined", "impact")
     status = json.loads((imp / "status.json").read_text())
     assert status["state"] == "done" and status["quantities"]["impacted"]
+
+
+@needs_liggghts
+def test_a_bed_of_three_zones_pours_and_settles(tmp_path):
+    """Two coarser zones (refine_steps 2): LIGGGHTS takes the deck, every zone pours its grains, the bed settles and
+    the impact runs on it."""
+    scene = {"refine_steps": 2, "refine_radius_factor": 0.5, "refine_depth_factor": 0.5, "wall_factor": 12.0,
+             "bottom_factor": 6.0}
+    spec = tiny(tmp_path, "graded", scene)
+    out = campaign_cli("plan", spec, check=True).stdout
+    assert "zone 3:" in out
+    campaign_cli("run", spec, check=False)
+    (bed,) = runs_of(tmp_path, "graded", "bed")
+    status = json.loads((bed / "status.json").read_text())
+    assert status["state"] == "done", status.get("detail")
+    zones = json.loads((bed / "bed.json").read_text())["zones"]
+    assert len(zones) == 3 and all(z["n"] > 0 for z in zones)
+    (imp,) = runs_of(tmp_path, "graded", "impact")
+    assert json.loads((imp / "status.json").read_text())["state"] == "done"
 
 
 def test_the_bulk_tests_scale_with_the_grain_size_they_are_given():

@@ -18,6 +18,7 @@ from pathlib import Path
 import jinja2
 
 from ..errors import SetupError
+from ..model.seeds import template_seeds
 from ..rundir.identity import PACKAGE_TEMPLATES, template_search_path
 
 REPO_ROOT = PACKAGE_TEMPLATES.parent
@@ -72,6 +73,7 @@ def _env(paths: tuple[str, ...]) -> jinja2.Environment:
     env.filters["num"] = _strict(fmt_num)
     env.filters["int"] = _strict(fmt_int)
     env.filters["nums"] = _strict(fmt_nums)
+    env.filters["template_seeds"] = _strict(template_seeds)
     return env
 
 

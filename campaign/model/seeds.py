@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .spec import MAX_SEED
+from .spec import MAX_SEED, SCENE_INT_RANGES
 
 
 def _is_prime(n: int) -> bool:
@@ -45,3 +45,36 @@ def primes_for(seed: int, count: int = SEED_PRIMES) -> tuple[int, ...]:
             n += 1
         out.append(n)
     return tuple(out)
+
+
+# The particle templates of a distribution take the bed's primes from TEMPLATE_FIRST on, one a size bin (a template
+# of constant radius draws nothing: its seed has only to differ from the other seeds of its distribution, as LIGGGHTS
+# requires).  Where those would run past the bed's primes or meet a zone's insertion or distribution seed (a third
+# or fourth zone, or ten bins and more), they take FIXED_TEMPLATE_PRIMES instead: primes above every user seed's
+# windows, so never any of a bed's own.
+TEMPLATE_FIRST = 3
+MAX_BINS = SCENE_INT_RANGES["n_size_bins"][1]
+
+
+def _primes_from(n: int, count: int) -> tuple[int, ...]:
+    out = []
+    while len(out) < count:
+        if _is_prime(n):
+            out.append(n)
+        n += 1
+    return tuple(out)
+
+
+FIXED_TEMPLATE_PRIMES = _primes_from(10007 + (MAX_SEED + 1) * SEED_PRIMES * _PRIME_WINDOW, MAX_BINS)
+
+
+def template_seeds(seeds, n_bins: int, reserved=()) -> tuple[int, ...]:
+    """The LIGGGHTS seeds of a distribution's ``n_bins`` particle templates: the bed's ``seeds[TEMPLATE_FIRST:]``,
+    or FIXED_TEMPLATE_PRIMES where those run out or meet one of ``reserved`` (its insertion and distribution
+    seeds)."""
+    if not 0 < n_bins <= MAX_BINS:
+        raise ValueError(f"{n_bins} size bins: a distribution holds 1 to {MAX_BINS}")
+    own = tuple(seeds[TEMPLATE_FIRST:TEMPLATE_FIRST + n_bins])
+    if len(own) == n_bins and not set(own) & set(reserved):
+        return own
+    return FIXED_TEMPLATE_PRIMES[:n_bins]
