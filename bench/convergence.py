@@ -404,20 +404,58 @@ def floor_bias(summ: pd.DataFrame) -> dict[tuple[float, str], float]:
     return out
 
 
+# What the finest points' second coarser zone (FINE_GRADING) may do to a quantity: refinement.md's reduced-rd6, the
+# graded bed against the one-step refinement (study, variant, reference, in refinement_diffs.csv); where that
+# reference is not yet measured, against the homogeneous quarter (both steps together: no smaller bound).
+GRADING_DIFFS = (("reduced-rd6", "quarter-refined-narrow-2", "quarter-refined-narrow"),
+                 ("reduced-rd6", "quarter-refined-narrow-2", "quarter"))
+
+
+def grading_bias(path: Path | None = None) -> dict[tuple[float, str], float]:
+    """{(v_c, quantity): relative bound} of what FINE_GRADING does: the measured difference of the graded bed from
+    its reference, or its standard error where the difference is smaller (``floor_bias``' rule), from the first of
+    GRADING_DIFFS measured at that speed with several seeds on both sides.  Empty while none is."""
+    path = benchlib.RESULTS / "refinement_diffs.csv" if path is None else path
+    try:
+        diffs = pd.read_csv(path)
+    except FileNotFoundError:
+        return {}
+    out = {}
+    for study, variant, reference in reversed(GRADING_DIFFS):  # the first listed wins
+        g = diffs[(diffs.study == study) & (diffs.variant == variant) & (diffs.reference == reference)]
+        for r in g.itertuples():
+            if np.isfinite(r.diff) and np.isfinite(r.se):
+                out[(round(float(r.v_c), 6), r.quantity)] = max(abs(float(r.diff)), float(r.se))
+    return out
+
+
+def _graded(study: str, x: float) -> bool:
+    """Whether a point's bed grades beyond its axis' own refinement (FINE_GRADING)."""
+    ax = AXES.get(study)
+    if ax is None or not ax.level:
+        return False
+    point = dict(dict(ax.point_scene).get(x, ()))
+    return point.get("refine_steps", 0) > dict(ax.scene).get("refine_steps", 0)
+
+
 def fit_se(s: pd.DataFrame, q: str) -> pd.Series:
-    """What an extrapolation draws each point within: its standard error and the floor's bound
+    """What an extrapolation draws each point within: its standard error and the floor's and the grading's bounds
     (``with_floor_bound``), or its standard error alone in a summary made without them."""
     return s[f"{q}_se_all"] if f"{q}_se_all" in s else s[f"{q}_se"]
 
 
-def with_floor_bound(summ: pd.DataFrame) -> pd.DataFrame:
+def with_floor_bound(summ: pd.DataFrame, grading: dict | None = None) -> pd.DataFrame:
     """The summary with ``{q}_floor`` (the floor's bound on a point some of whose beds settled at the floor,
-    ``floor_bias`` x its mean; 0 elsewhere) and ``{q}_se_all`` (its standard error and that bound in quadrature:
-    what an extrapolation draws the point within).  A point at the floor at a speed the settle axis did not measure
-    is an error: its bound is unknown."""
+    ``floor_bias`` x its mean; 0 elsewhere), ``{q}_grading`` (the second coarser zone's bound on a point whose bed
+    grades beyond its axis' refinement, ``grading_bias`` x its mean, or ``grading`` given; NaN while not measured
+    at its speed; 0 elsewhere) and ``{q}_se_all`` (its standard error and those bounds in quadrature: what an
+    extrapolation draws the point within; NaN where a bound is unknown).  A point at the floor at a speed the settle
+    axis did not measure is an error: its bound is unknown."""
     if summ.empty:
         return summ
     bias = floor_bias(summ)
+    grading = grading_bias() if grading is None else grading
+    graded = np.array([_graded(st, float(x)) for st, x in zip(summ["study"], summ["x"])])
     summ = summ.copy()
     at_floor = summ["n_floor"].fillna(0).to_numpy() > 0
     unknown = sorted({float(v) for v, f in zip(summ["v_c"], at_floor) if f
@@ -428,8 +466,11 @@ def with_floor_bound(summ: pd.DataFrame) -> pd.DataFrame:
     for q in (q for q in QUANTITIES if f"{q}_mean" in summ):
         b = np.array([bias.get((round(float(v), 6), q), 0.0) for v in summ["v_c"]])
         summ[f"{q}_floor"] = np.where(at_floor, b * summ[f"{q}_mean"].abs(), 0.0)
-        summ[f"{q}_se_all"] = np.hypot(np.nan_to_num(summ[f"{q}_se"].to_numpy(float), nan=0.0), summ[f"{q}_floor"])
-        summ.loc[summ[f"{q}_se"].isna() & ~at_floor, f"{q}_se_all"] = math.nan
+        gb = np.array([grading.get((round(float(v), 6), q), math.nan) for v in summ["v_c"]])
+        summ[f"{q}_grading"] = np.where(graded, gb * summ[f"{q}_mean"].abs(), 0.0)
+        summ[f"{q}_se_all"] = np.sqrt(np.nan_to_num(summ[f"{q}_se"].to_numpy(float), nan=0.0) ** 2
+                                      + summ[f"{q}_floor"] ** 2 + summ[f"{q}_grading"] ** 2)
+        summ.loc[summ[f"{q}_se"].isna() & ~at_floor & ~graded, f"{q}_se_all"] = math.nan
     return summ
 
 
@@ -1003,6 +1044,8 @@ def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFra
     s_ax = grain_points(summ)
     done = sorted(set(s_ax["x"])) if len(s_ax) else []
     nxt = [float(v) for v in ax.values if float(v) > max(done, default=math.inf)]
+    partial = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) and nxt else summ.iloc[:0]
+    partial = partial[np.isclose(partial["x"], nxt[0])] if nxt and len(partial) else partial.iloc[:0]
     rows = []
     for v_c, s in (s_ax.groupby("v_c") if len(s_ax) else ()):
         s = by_fineness(ax, s)
@@ -1023,8 +1066,28 @@ def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFra
                 row = {"v_c": v_c, "quantity": q, "points": len(s), "x": nxt[0]}
                 if e is not None:
                     row.update(predicted=e["q_at"], lo=e["q_at_lo"], hi=e["q_at_hi"], how=e["how"])
+                row.update(_provisional(partial, s, v_c, q, row))
                 rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _provisional(partial: pd.DataFrame, s: pd.DataFrame, v_c: float, q: str, row: dict) -> dict:
+    """What a point short of its seeds measured so far at ``v_c``, against the prediction in ``row``: its mean over
+    the seeds it has, its scatter borrowed from the finest complete point's seeds (one seed has none of its own; the
+    same beds' construction a size coarser) over the root of its seeds, with its own floor and grading bounds; the
+    agreement is provisional.  Nothing where no such point has rows at that speed."""
+    g = partial[np.isclose(partial["v_c"], v_c)]
+    if g.empty:
+        return {}
+    p, finest = g.iloc[0], s.iloc[-1]
+    n = int(p["n"])
+    se = math.sqrt((float(finest[f"{q}_sd"]) / math.sqrt(n)) ** 2 + float(p.get(f"{q}_floor", 0.0)) ** 2
+                   + float(p.get(f"{q}_grading", 0.0)) ** 2)
+    out = {"measured": float(p[f"{q}_mean"]), "measured_se": se, "seeds": n}
+    if np.isfinite(row.get("predicted", math.nan)):
+        sigma = math.hypot(se, (row["hi"] - row["lo"]) / 2)
+        out["z"] = (out["measured"] - row["predicted"]) / sigma if sigma > 0 else math.nan
+    return out
 
 
 def held_out_md(h: pd.DataFrame) -> list[str]:
@@ -1036,9 +1099,11 @@ def held_out_md(h: pd.DataFrame) -> list[str]:
              "one +/- its standard error; else the power law through the points, its 16-84 % spread over draws "
              "within their standard errors), applied to the points before the finest and read at the finest R/d, "
              "against what the finest measured (its mean +/- its standard error, and the floor's bound where its "
-             f"beds settled at the floor); agrees: within {HELD_OUT_SIGMA:g} combined standard deviations (the "
-             "prediction's as half its spread). A point not yet measured shows its prediction only: it was written "
-             "down before the point ran.\n",
+             f"beds settled at the floor, the second coarser zone's where its bed grades further); agrees: within "
+             f"{HELD_OUT_SIGMA:g} combined standard deviations (the prediction's as half its spread). A point not yet "
+             "measured shows its prediction only: it was written down before the point ran. A point short of its "
+             "seeds shows what its seeds measured so far (n of them), its scatter borrowed from the finest complete "
+             "point's seeds: provisional.\n",
              "| v_c | quantity | from points | at R/d | predicted (range) | how | measured | agrees |",
              "|---|---|---|---|---|---|---|---|"]
     for r in h.itertuples():
@@ -1048,9 +1113,12 @@ def held_out_md(h: pd.DataFrame) -> list[str]:
         how = getattr(r, "how", None)
         measured = getattr(r, "measured", math.nan)
         if np.isfinite(measured):
-            meas = f"{fmt(q, measured)} +/- {fmt(q, r.measured_se).split()[0]}"
+            n = getattr(r, "seeds", math.nan)
+            short = f" ({int(n)} of {len(AXES[GRAIN_AXIS].seeds)} seeds)" if np.isfinite(n) else ""
+            meas = f"{fmt(q, measured)} +/- {fmt(q, r.measured_se).split()[0]}{short}"
             z = getattr(r, "z", math.nan)
             agrees = (f"{'yes' if abs(z) <= HELD_OUT_SIGMA else 'no'} ({z:+.1f} sd)" if np.isfinite(z) else "-")
+            agrees += ", provisional" if short and np.isfinite(z) else ""
         else:
             meas, agrees = "not yet", "-"
         lines.append(f"| {r.v_c:g} | {q} | {r.points} | {r.x:g} | {pred} | {how if isinstance(how, str) else '-'} "

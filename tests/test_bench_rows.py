@@ -1,6 +1,7 @@
 """Result rows that outlive their run folders (bench/benchlib.py): a later session on a new machine keeps
 what an earlier one measured, but only for cases planned with the same parameters."""
 
+import math
 import sys
 from pathlib import Path
 
@@ -405,7 +406,9 @@ def test_a_point_whose_beds_settled_at_the_floor_is_drawn_within_the_settle_axis
 
     grains = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.001).assign(n_floor=0)
     grains.loc[grains.x == 12.0, "n_floor"] = 3
-    summ = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, -0.057)], ignore_index=True))
+    ungraded = {(v, q): 0.0 for v in (1.0, 3.0, 5.0) for q in ("d", "t_c", "a_peak", "a_stop")}
+    summ = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, -0.057)], ignore_index=True),
+                                        grading=ungraded)
     assert convergence.floor_bias(summ) == pytest.approx({(v, q): b for v in (1.0, 3.0, 5.0)
                                                          for q, b in (("d", 0.015), ("t_c", 0.057))})
     at = summ[(summ.study == "grains-standard") & (summ.x == 12.0)]
@@ -418,11 +421,38 @@ def test_a_point_whose_beds_settled_at_the_floor_is_drawn_within_the_settle_axis
     assert g.set_index("x").loc[12.0, "error_bound"] >= 0.057
     assert "Beds settled at the floor" in "\n".join(convergence.real_beads_md(summ))
     # a change within the settle axis' scatter bounds by the scatter, not by the (smaller) change
-    noisy = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.0, 0.0, se=0.0012)], ignore_index=True))
+    noisy = convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.0, 0.0, se=0.0012)], ignore_index=True),
+                                         grading=ungraded)
     assert convergence.floor_bias(noisy)[(3.0, "d")] == pytest.approx(0.0012 * 2 ** 0.5 / 0.04)
     # a floor point at a speed the settle axis did not measure: its bound is unknown, and said
     with pytest.raises(ValueError, match="v_c"):
-        convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, 0.05, speeds=(1.0, 3.0))]))
+        convergence.with_floor_bound(pd.concat([grains, _settle_rows(0.015, 0.05, speeds=(1.0, 3.0))]),
+                                     grading=ungraded)
+
+
+def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_at_r_d_6(tmp_path):
+    import convergence
+
+    def law(q, x, v_c):
+        return v_c * (1 - 0.6 / x) if q == "d" else 0.05
+
+    assert convergence._graded("grains-standard", 12.0) and not convergence._graded("grains-standard", 9.0)
+    # refinement_diffs.csv: the graded bed against the one-step refinement where measured, else against the quarter
+    diffs = tmp_path / "diffs.csv"
+    pd.DataFrame([{"study": "reduced-rd6", "variant": "quarter-refined-narrow-2", "reference": ref, "v_c": v,
+                   "quantity": q, "diff": diff, "se": 0.01}
+                  for ref, v, diff in (("quarter-refined-narrow", 3.0, -0.03), ("quarter", 3.0, 0.08),
+                                       ("quarter", 5.0, 0.005))
+                  for q in ("d", "t_c")]).to_csv(diffs, index=False)
+    bias = convergence.grading_bias(diffs)
+    assert bias == pytest.approx({(3.0, "d"): 0.03, (3.0, "t_c"): 0.03, (5.0, "d"): 0.01, (5.0, "t_c"): 0.01})
+    grains = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.001).assign(n_floor=0)
+    summ = convergence.with_floor_bound(grains, grading=bias)
+    at = summ[summ.x == 12.0].set_index("v_c")
+    assert at.loc[3.0, "d_grading"] == pytest.approx(0.03 * at.loc[3.0, "d_mean"])
+    assert at.loc[3.0, "d_se_all"] == pytest.approx(math.hypot(0.001, 0.03 * at.loc[3.0, "d_mean"]))
+    assert math.isnan(at.loc[1.0, "d_se_all"])  # not measured at 1 m/s: the point's bound is unknown
+    assert (summ[summ.x < 12.0].d_grading == 0).all()
 
 
 def test_the_finest_grain_point_is_held_out_against_what_the_coarser_points_predicted_for_it():
@@ -451,6 +481,14 @@ def test_the_finest_grain_point_is_held_out_against_what_the_coarser_points_pred
     assert len(rows) == 3 and all("| no (" in r for r in rows)
     assert all("| yes (" in r for r in text.splitlines() if "| t_c |" in r)
     assert convergence.held_out(_grain_summ([4.5, 6.0], law, se=0.0005), draws=50).empty  # two points predict nothing
+    # the next point with one seed of three: what it measured so far, its scatter the finest complete point's
+    partial = four.assign(n=[1 if x == 12.0 else 3 for x in four.x], d_sd=0.002, t_c_sd=0.002)
+    h = convergence.held_out(partial, draws=50)
+    d3 = h[(h.v_c == 3.0) & (h.quantity == "d")].iloc[0]
+    assert d3.points == 3 and d3.seeds == 1 and d3.measured_se == pytest.approx(0.002)
+    assert abs(d3.z) <= convergence.HELD_OUT_SIGMA
+    text = "\n".join(convergence.held_out_md(h))
+    assert "(1 of 3 seeds)" in text and ", provisional |" in text
 
 
 def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or_says_why_not(tmp_path):
