@@ -1081,9 +1081,10 @@ def _provisional(partial: pd.DataFrame, s: pd.DataFrame, v_c: float, q: str, row
         return {}
     p, finest = g.iloc[0], s.iloc[-1]
     n = int(p["n"])
+    grading = float(p.get(f"{q}_grading", 0.0))
     se = math.sqrt((float(finest[f"{q}_sd"]) / math.sqrt(n)) ** 2 + float(p.get(f"{q}_floor", 0.0)) ** 2
-                   + float(p.get(f"{q}_grading", 0.0)) ** 2)
-    out = {"measured": float(p[f"{q}_mean"]), "measured_se": se, "seeds": n}
+                   + np.nan_to_num(grading) ** 2)
+    out = {"measured": float(p[f"{q}_mean"]), "measured_se": se, "seeds": n, "grading_known": bool(np.isfinite(grading))}
     if np.isfinite(row.get("predicted", math.nan)):
         sigma = math.hypot(se, (row["hi"] - row["lo"]) / 2)
         out["z"] = (out["measured"] - row["predicted"]) / sigma if sigma > 0 else math.nan
@@ -1119,6 +1120,9 @@ def held_out_md(h: pd.DataFrame) -> list[str]:
             z = getattr(r, "z", math.nan)
             agrees = (f"{'yes' if abs(z) <= HELD_OUT_SIGMA else 'no'} ({z:+.1f} sd)" if np.isfinite(z) else "-")
             agrees += ", provisional" if short and np.isfinite(z) else ""
+            known = getattr(r, "grading_known", True)
+            if isinstance(known, (bool, np.bool_)) and not known:
+                agrees += " (its grading's bound not yet measured: not in its sd)"
         else:
             meas, agrees = "not yet", "-"
         lines.append(f"| {r.v_c:g} | {q} | {r.points} | {r.x:g} | {pred} | {how if isinstance(how, str) else '-'} "

@@ -489,6 +489,10 @@ def test_the_finest_grain_point_is_held_out_against_what_the_coarser_points_pred
     assert abs(d3.z) <= convergence.HELD_OUT_SIGMA
     text = "\n".join(convergence.held_out_md(h))
     assert "(1 of 3 seeds)" in text and ", provisional |" in text
+    # graded beyond the axis' refinement with its bound not yet measured: compared without it, and said
+    h = convergence.held_out(partial.assign(d_grading=[math.nan if x == 12.0 else 0.0 for x in partial.x]), draws=50)
+    assert h[(h.v_c == 3.0) & (h.quantity == "d")].iloc[0].measured_se == pytest.approx(0.002)
+    assert "grading's bound not yet measured" in "\n".join(convergence.held_out_md(h))
 
 
 def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or_says_why_not(tmp_path):
