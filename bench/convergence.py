@@ -1263,7 +1263,11 @@ REDUCTIONS = (("quarter sector (R/d 4.5, draft domain)", "sector-draft", "quarte
               ("both against the full homogeneous scene (R/d 6, standard domain)", "reduced-rd6", "quarter-refined-narrow",
                "full"),
               ("narrow refined cup in a quarter (R/d 6, standard domain)", "reduced-rd6", "quarter-refined-narrow",
-               "quarter"))
+               "quarter"),
+              ("a second coarser zone, as R/d 12 and 18 run (R/d 6, against the one-step cup)", "reduced-rd6",
+               "quarter-refined-narrow-2", "quarter-refined-narrow"),
+              ("a second coarser zone and the cup (R/d 6, against the homogeneous quarter)", "reduced-rd6",
+               "quarter-refined-narrow-2", "quarter"))
 
 
 def reductions_md(path: Path) -> list[str]:
