@@ -114,8 +114,12 @@ FINE_FLOOR = (("settle_floor", 10.0), ("settle_floor_after", 4.0))
 # ... and their beds grade once more beyond the 2x shell (4x the level's grains in the outer ring): R/d 12's bed is
 # 53,818 grains instead of 96,727 (3.3 core-hours a seed by the plan instead of 5.9: one seed fits a session here).
 # Its error against the one-step refinement: bench/results/refinement.md's reduced-rd6 (`quarter-refined-narrow-2`),
-# measured at R/d 6, where the 4x grains are twice as coarse against the impactor as at R/d 12.
-FINE_GRADING = (("refine_steps", 2),)
+# measured at R/d 6, where the 4x grains are twice as coarse against the impactor as at R/d 12.  Its zones settle in
+# place (the settled cup and shells, whatever lies there): in R/d 12's first graded bed 765 fine grains (2.5 %) that
+# left the cup during the pour rattled on the coarse surface 4-12 cm from the axis at up to 0.37 m/s and held 94 % of
+# the fine zone's kinetic energy (150-350x its threshold over 240-274k steps, the cup's own grains 8.4x), so the bed
+# would never have settled by its grains.
+FINE_GRADING = (("refine_steps", 2), ("settle_in_place", 1))
 
 AXES = {a.name: a for a in (
     Axis("radius", "wall_factor", (3.0, 4.5, 6.0, REAL), "R", "inverse", disk_values=(3.0, 4.5, 6.0, 9.0),

@@ -94,6 +94,7 @@ def bed_params(spec: Spec, scene: Scene, radius: float, depth: float, wall_is_re
         settle_floor=fid.settle_floor,
         floor_after_steps=(int(math.ceil(fid.settle_floor_after * min_steps / check_every)) * check_every
                            if fid.settle_floor > 0 else 0),
+        settle_in_place=fid.settle_in_place if len(zones) > 1 else 0,
     )
 
 

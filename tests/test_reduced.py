@@ -187,14 +187,23 @@ def distribution_seeds(deck: str) -> dict[str, list[int]]:
             for m in re.findall(r"^fix (ins\S*) all insert/pack seed (\d+) distributiontemplate (\S+)", deck, re.M)}
 
 
-@pytest.mark.parametrize("scene", [{"refine_steps": 2}, {"refine_steps": 3}, {"n_size_bins": 11},
-                                   {"refine_steps": 1, "n_size_bins": 9}])
-def test_every_insertion_s_seeds_differ_as_liggghts_requires(scene):
-    """A third and fourth zone, and ten bins or more, once drew a particle template's seed equal to a zone's own (or
-    ran past the bed's primes): LIGGGHTS refused the deck."""
-    plan = make_plan(spec_of({"sector": 90, "wall_factor": 8.0, "bottom_factor": 4.0, **scene}, level="standard",
-                             v_c=(3.0,)), "v")
-    bed = plan.beds[0].params
+# R/d 12's scene as the grain-size axis runs it (a quarter, the narrow cup, one bed for its three speeds)
+FINE = {"sector": 90, "refine_radius_factor": 0.75, "refine_depth_factor": 0.75, "r_over_d": 12.0}
+
+
+def fine_bed(scene):
+    return make_plan(spec_of({**FINE, **scene}, level="standard", v_c=(1.0, 3.0, 5.0),
+                             extra_bed={"share_ratio": 1e12}), "v").beds[0].params
+
+
+@pytest.mark.parametrize("scene, zones", [({"refine_steps": 2}, 3), ({"refine_steps": 0, "n_size_bins": 11}, 0),
+                                          ({"refine_steps": 2, "n_size_bins": 11}, 3),
+                                          ({"refine_steps": 1, "n_size_bins": 9}, 2)])
+def test_every_insertion_s_seeds_differ_as_liggghts_requires(scene, zones):
+    """A third zone, and ten bins or more, once drew a particle template's seed equal to a zone's own (or ran past
+    the bed's primes): LIGGGHTS refused the deck."""
+    bed = fine_bed(scene)
+    assert len(bed.zones) == zones
     deck = render_bed(bed)["in.bed"]
     seen = distribution_seeds(deck)
     assert len(seen) == max(1, len(bed.zones))
@@ -303,12 +312,32 @@ def test_a_refined_bed_runs_with_its_zones_apart(tmp_path):
     assert status["state"] == "done" and status["quantities"]["impacted"]
 
 
+def test_zones_that_settle_in_place_are_the_places_of_the_settled_bed():
+    """settle_in_place: each zone's kinetic energy is that of whatever lies in its place (the settled cup, each shell
+    beyond it), counted there at every check; by default a zone is its grains, told by mass."""
+    by_mass, in_place = fine_bed({"refine_steps": 2}), fine_bed({"refine_steps": 2, "settle_in_place": 1})
+    assert by_mass.settle_in_place == 0 and in_place.settle_in_place == 1 and len(in_place.zones) == 3
+    deck, plain = render_bed(in_place)["in.bed"], render_bed(by_mass)["in.bed"]
+    z = in_place.zones
+    assert re.search(rf"^region settled1 cylinder z 0.0 0.0 {z[0].radius:.10g} {z[0].z_bottom:.10g} ", deck, re.M)
+    assert re.search(rf"^region settled3 cylinder z 0.0 0.0 {z[1].radius:.10g} {z[1].z_bottom:.10g} \S+ side out", deck,
+                     re.M)
+    assert "region settled2 intersect 2 settled_cup2 settled_beyond2" in deck
+    assert "variable ke_zone2 equal ke(all,settled2)" in deck
+    assert "group grains" not in deck and "variable in_zone1 atom mass<" in plain and "settled_cup" not in plain
+    # a homogeneous bed has no zones to place
+    assert make_plan(spec_of({"settle_in_place": 1}), "v").beds[0].params.settle_in_place == 0
+    with pytest.raises(SpecError, match="scene.settle_in_place"):
+        spec_of({"refine_steps": 1, "settle_in_place": 2})
+
+
 @needs_liggghts
-def test_a_bed_of_three_zones_pours_and_settles(tmp_path):
-    """Two coarser zones (refine_steps 2): LIGGGHTS takes the deck, every zone pours its grains, the bed settles and
-    the impact runs on it."""
+@pytest.mark.parametrize("in_place", [0, 1])
+def test_a_bed_of_three_zones_pours_and_settles(tmp_path, in_place):
+    """Two coarser zones (refine_steps 2), settled as their grains or as their places: LIGGGHTS takes the deck, every
+    zone pours its grains, the bed settles and the impact runs on it."""
     scene = {"refine_steps": 2, "refine_radius_factor": 0.5, "refine_depth_factor": 0.5, "wall_factor": 12.0,
-             "bottom_factor": 6.0}
+             "bottom_factor": 6.0, "settle_in_place": in_place}
     spec = tiny(tmp_path, "graded", scene)
     out = campaign_cli("plan", spec, check=True).stdout
     assert "zone 3:" in out

@@ -81,8 +81,8 @@ def test_base_parses():
     ({"run": {"threads": 2}}, "run.threads", "unknown key"),
     ({"scene": {"grains": 3}}, "scene.grains",
      "allowed: bottom_factor, dt_fraction, mesh_level, n_size_bins, r_over_d, refine_depth_factor, refine_radius_factor, "
-     "refine_ratio, refine_steps, sector, settle_floor, settle_floor_after, settle_ke, stiffen_above, wall_depth_factor, "
-     "wall_factor"),
+     "refine_ratio, refine_steps, sector, settle_floor, settle_floor_after, settle_in_place, settle_ke, stiffen_above, "
+     "wall_depth_factor, wall_factor"),
     ({"scene": {"n_size_bins": 2.5}}, "scene.n_size_bins", "an integer in [1, 12]"),
     ({"scene": {"mesh_level": 9}}, "scene.mesh_level", "out of range"),
     ({"bed__youngs_modulus": 1e13}, "bed.youngs_modulus", "out of range"),

@@ -74,7 +74,8 @@ def cmd_plan(args) -> int:
                 where = ("the rest of the bed" if k == len(r["zones"]) - 1 else
                          f"r < {z['radius'] * 100:.1f} cm, above {z['z_bottom'] * 100:.1f} cm")
                 print(f"      zone {k + 1}: {z['grains']:>7d} grains (d = {ds} mm), {where}; settled below "
-                      f"{z['settle_ke']:.3g} J a grain (its own grains' m g d)")
+                      f"{z['settle_ke']:.3g} J a grain (its own grains' m g d"
+                      + (", counted over whatever lies in its place)" if r["settle_in_place"] else ")"))
             if r["settle_floor"] > 0:
                 print(f"      still settling past step {r['floor_after_steps']:,} (of {r['steps_min']:,} at least, "
                       f"{r['steps_cap']:,} at most): settled once below {r['settle_floor']:g}x its threshold "

@@ -83,6 +83,9 @@ class BedParams:
     # 0: never): the floor of a rolling model whose grains at rest never come below the threshold (Fidelity)
     settle_floor: float = field(default=0.0, metadata={IDENTITY_DEFAULT: 0.0})
     floor_after_steps: int = field(default=0, metadata={IDENTITY_DEFAULT: 0})
+    # a refined bed's zones settle as the places they fill in the settled bed (1), or as their grains, told by mass
+    # wherever they lie (0; Fidelity.settle_in_place)
+    settle_in_place: int = field(default=0, metadata={IDENTITY_DEFAULT: 0})
 
     kind = "bed"
     templates = ("bed.in.j2",)  # entry templates of its decks (identity hashes their closure)

@@ -74,6 +74,12 @@ class Fidelity:
     # before then is the same bed, step for step, as without it).
     settle_floor: float = 0.0
     settle_floor_after: float = 4.0
+    # A refined bed's zones settle as the places they fill (1: the settled cup and the shells beyond it, whatever
+    # grains lie there), not as their grains wherever they lie (0: told by mass). A few fine grains that bounce out of
+    # the cup during the pour and rattle on the coarse surface far from the impactor's path then count against the
+    # coarse zone's threshold, not the cup's (R/d 12's graded bed: 2.5 % of the fine grains held 94 % of their
+    # kinetic energy; docs/scene-model.md).
+    settle_in_place: int = 0
     refine_radius_factor: float = 1.5
     refine_depth_factor: float = 1.5
 

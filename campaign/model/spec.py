@@ -24,6 +24,7 @@ The contract (see README):
     sector = 90                   # a symmetric sector: 360 (whole), 180 or 90 degrees between frictionless planes
     refine_steps = 1              # local refinement: coarser zones beyond a cup of the level's grains
                                   # (refine_ratio <= 2, refine_radius_factor, refine_depth_factor: scene.Fidelity)
+    settle_in_place = 1           # a refined bed's zones settle as the places they fill (0: as their grains)
     [run]                         # optional
     ranks_per_run = 1             # MPI ranks of each LIGGGHTS process (default: chosen by `run` from the
                                   # cores and what is ready; a batch job: 1)
@@ -62,7 +63,8 @@ SCENE_RANGES = {"r_over_d": (1.0, 50.0), "wall_factor": (1.0, 20.0), "bottom_fac
                 "stiffen_above": (0.0, 10.0), "refine_ratio": (1.0, 2.0), "refine_radius_factor": (0.0, 20.0),
                 "refine_depth_factor": (0.0, 20.0), "settle_floor": (0.0, 1000.0), "settle_floor_after": (1.0, 100.0)}
 SCENE_CLOSED = {"wall_depth_factor", "stiffen_above", "settle_floor"}  # keys whose range includes its low end (0: off)
-SCENE_INT_RANGES = {"n_size_bins": (1, 12), "mesh_level": (1, 6), "refine_steps": (0, 3)}  # integers in [lo, hi]
+SCENE_INT_RANGES = {"n_size_bins": (1, 12), "mesh_level": (1, 6), "refine_steps": (0, 3),
+                    "settle_in_place": (0, 1)}  # integers in [lo, hi]
 SCENE_CHOICES = {"sector": SECTORS}  # keys of a few allowed numbers
 OUTPUT_KEYS = {"snapshot_interval"}
 BED_KEYS = {"material", "container", "seed", "full_width", "pour_friction", "youngs_modulus", "share_ratio"}

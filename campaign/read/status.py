@@ -58,6 +58,7 @@ def plan_rows(spec, root: Path, machine) -> tuple[list[dict], str, str | None]:
                      "particle_steps": psteps, "core_seconds": core_seconds(p, p.n_grains_estimate, machine),
                      "disk_bytes": bed_disk_bytes(p), "sector": p.sector,
                      "settle_floor": p.settle_floor, "floor_after_steps": p.floor_after_steps,
+                     "settle_in_place": p.settle_in_place,
                      "balance": {n: decomposition(p, n).balance for n in BALANCE_RANKS},
                      "zones": [{"radius": z.radius, "z_bottom": z.z_bottom, "grains": z.n_grains_estimate,
                                 "grain_diameters": [d for d, _ in z.grain_bins], "settle_ke": z.settle_ke}
