@@ -98,7 +98,9 @@ STUDIES = {
         "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup); the refined quarter "
         "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6; and a second coarser "
         "zone (4x the level's grains beyond a 2x shell: `-2`) against the one-step refinement "
-        "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run",
+        "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run (its 1 m/s bed, sized for the "
+        "shallower crater, has no room for the 4x zone: it is the one-step bed, so its difference there is zero by "
+        "construction and measures nothing)",
         scene=(("r_over_d", 6.0),), also=("quarter", "quarter-refined-narrow"), **STANDARD),
 }
 

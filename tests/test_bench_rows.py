@@ -442,7 +442,7 @@ def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_a
     pd.DataFrame([{"study": "reduced-rd6", "variant": "quarter-refined-narrow-2", "reference": ref, "v_c": v,
                    "quantity": q, "diff": diff, "se": 0.01}
                   for ref, v, diff in (("quarter-refined-narrow", 3.0, -0.03), ("quarter", 3.0, 0.08),
-                                       ("quarter", 5.0, 0.005))
+                                       ("quarter", 5.0, 0.005), ("quarter-refined-narrow", 1.0, 0.0))
                   for q in ("d", "t_c")]).to_csv(diffs, index=False)
     bias = convergence.grading_bias(diffs)
     assert bias == pytest.approx({(3.0, "d"): 0.03, (3.0, "t_c"): 0.03, (5.0, "d"): 0.01, (5.0, "t_c"): 0.01})
@@ -451,7 +451,9 @@ def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_a
     at = summ[summ.x == 12.0].set_index("v_c")
     assert at.loc[3.0, "d_grading"] == pytest.approx(0.03 * at.loc[3.0, "d_mean"])
     assert at.loc[3.0, "d_se_all"] == pytest.approx(math.hypot(0.001, 0.03 * at.loc[3.0, "d_mean"]))
-    assert math.isnan(at.loc[1.0, "d_se_all"])  # not measured at 1 m/s: the point's bound is unknown
+    # at 1 m/s the same bed ran twice (no room for the extra zone: a difference of exactly zero): not measured there,
+    # so the point's bound is unknown
+    assert math.isnan(at.loc[1.0, "d_se_all"])
     assert (summ[summ.x < 12.0].d_grading == 0).all()
 
 
