@@ -89,6 +89,10 @@ def test_smooth():
     y = np.array([0, 0, 3, 0, 0], float)
     assert smooth(y, 3).tolist() == [0, 1, 1, 1, 0]
     assert smooth(y, 1).tolist() == y.tolist()
+    # a window longer than the series (a contact of 49 samples smoothed over 50): as long as the series, the window
+    # cut to it (np.convolve's "same" is as long as the longer of the two)
+    short = np.arange(4.0)
+    assert smooth(short, 50).tolist() == smooth(short, 4).tolist() == [0.5, 1.0, 1.5, 2.0]
 
 
 def test_read_history_errors(tmp_path):

@@ -72,7 +72,9 @@ def read_history(path: Path) -> dict[str, np.ndarray]:
 
 
 def smooth(y: np.ndarray, n: int) -> np.ndarray:
-    """Centred moving average over n samples (edges use the samples available)."""
+    """Centred moving average over n samples (edges use the samples available; a series shorter than n is averaged
+    over all it has, the result as long as the series)."""
+    n = min(n, len(y))
     if n <= 1:
         return y.copy()
     kernel = np.ones(n)
