@@ -409,10 +409,10 @@ def floor_bias(summ: pd.DataFrame) -> dict[tuple[float, str], float]:
 
 
 # What the finest points' second coarser zone (FINE_GRADING) may do to a quantity: refinement.md's reduced-rd6, the
-# graded bed against the one-step refinement (study, variant, reference, in refinement_diffs.csv); where that
+# graded bed settled in place (as they run) against the one-step refinement (study, variant, reference, in refinement_diffs.csv); where that
 # reference is not yet measured, against the homogeneous quarter (both steps together: no smaller bound).
-GRADING_DIFFS = (("reduced-rd6", "quarter-refined-narrow-2", "quarter-refined-narrow"),
-                 ("reduced-rd6", "quarter-refined-narrow-2", "quarter"))
+GRADING_DIFFS = (("reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter-refined-narrow"),
+                 ("reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter"))
 
 
 def grading_bias(path: Path | None = None) -> dict[tuple[float, str], float]:
@@ -1270,10 +1270,10 @@ REDUCTIONS = (("quarter sector (R/d 4.5, draft domain)", "sector-draft", "quarte
                "full"),
               ("narrow refined cup in a quarter (R/d 6, standard domain)", "reduced-rd6", "quarter-refined-narrow",
                "quarter"),
-              ("a second coarser zone, as R/d 12 and 18 run (R/d 6, against the one-step cup)", "reduced-rd6",
-               "quarter-refined-narrow-2", "quarter-refined-narrow"),
-              ("a second coarser zone and the cup (R/d 6, against the homogeneous quarter)", "reduced-rd6",
-               "quarter-refined-narrow-2", "quarter"))
+              ("a second coarser zone settled in place, as R/d 12 and 18 run (R/d 6, against the one-step cup)",
+               "reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter-refined-narrow"),
+              ("a second coarser zone settled in place and the cup (R/d 6, against the homogeneous quarter)",
+               "reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter"))
 
 
 def reductions_md(path: Path) -> list[str]:

@@ -93,14 +93,17 @@ STUDIES = {
     "reduced-rd6": Study(
         "reduced-rd6", "campaigns/paper/fig2-bronze-depth.toml", (2, 3, 4),
         {"full": {}, "quarter": QUARTER, "quarter-refined-narrow": NARROW,
-         "quarter-refined-narrow-2": {**NARROW, "refine_steps": 2}}, "full",
+         "quarter-refined-narrow-2": {**NARROW, "refine_steps": 2},
+         "quarter-refined-narrow-2-in-place": {**NARROW, "refine_steps": 2, "settle_in_place": 1}}, "full",
         "Fig. 2's sphere at the standard level's domain with grains at R/d 6: the homogeneous full scene against a "
         "quarter sector and the quarter refined as the grain-size axis runs it (narrow cup); the refined quarter "
         "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6; and a second coarser "
         "zone (4x the level's grains beyond a 2x shell: `-2`) against the one-step refinement "
         "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run (its 1 m/s bed, sized for the "
         "shallower crater, has no room for the 4x zone: it is the one-step bed, so its difference there is zero by "
-        "construction and measures nothing)",
+        "construction and measures nothing); its beds settled by their grains held by fine grains strayed onto the "
+        "coarse surface (seed 2's never settled), so R/d 12 runs them settled in place (`-in-place`), the variant "
+        "that prices it",
         scene=(("r_over_d", 6.0),), also=("quarter", "quarter-refined-narrow"), **STANDARD),
 }
 

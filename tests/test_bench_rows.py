@@ -439,8 +439,8 @@ def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_a
     assert convergence._graded("grains-standard", 12.0) and not convergence._graded("grains-standard", 9.0)
     # refinement_diffs.csv: the graded bed against the one-step refinement where measured, else against the quarter
     diffs = tmp_path / "diffs.csv"
-    pd.DataFrame([{"study": "reduced-rd6", "variant": "quarter-refined-narrow-2", "reference": ref, "v_c": v,
-                   "quantity": q, "diff": diff, "se": 0.01}
+    pd.DataFrame([{"study": "reduced-rd6", "variant": "quarter-refined-narrow-2-in-place", "reference": ref,
+                   "v_c": v, "quantity": q, "diff": diff, "se": 0.01}
                   for ref, v, diff in (("quarter-refined-narrow", 3.0, -0.03), ("quarter", 3.0, 0.08),
                                        ("quarter", 5.0, 0.005), ("quarter-refined-narrow", 1.0, 0.0))
                   for q in ("d", "t_c")]).to_csv(diffs, index=False)
