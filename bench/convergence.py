@@ -111,15 +111,10 @@ class Axis:
 # settled below 10x it.  The coarser points' beds all settled by the threshold before 4x (at most 3.36x: the same
 # beds with this rule, step for step; tests/test_settle_floor.py).
 FINE_FLOOR = (("settle_floor", 10.0), ("settle_floor_after", 4.0))
-# ... and their beds grade once more beyond the 2x shell (4x the level's grains in the outer ring): R/d 12's bed is
-# 53,818 grains instead of 96,727 (3.3 core-hours a seed by the plan instead of 5.9: one seed fits a session here).
-# Its error against the one-step refinement: bench/results/refinement.md's reduced-rd6 (`quarter-refined-narrow-2`),
-# measured at R/d 6, where the 4x grains are twice as coarse against the impactor as at R/d 12.  Its zones settle in
-# place (the settled cup and shells, whatever lies there): in R/d 12's first graded bed 765 fine grains (2.5 %) that
-# left the cup during the pour rattled on the coarse surface 4-12 cm from the axis at up to 0.37 m/s and held 94 % of
-# the fine zone's kinetic energy (150-350x its threshold over 240-274k steps, the cup's own grains 8.4x), so the bed
-# would never have settled by its grains.
-FINE_GRADING = (("refine_steps", 2), ("settle_in_place", 1))
+# A second coarser zone (refine_steps 2, 4x grains beyond the 2x shell: R/d 12's bed 53,818 grains instead of
+# 96,727) was tried for them and is not used: fine grains strayed onto its coarse surface rattle there and hold any
+# zone's check, by mass or in place, and at R/d 6 it moved d by -9.0 +/- 1.1 % at 5 m/s (docs/scene-model.md).  A
+# point that grades beyond its axis would be drawn within what refinement.md measured of it (``grading_bias``).
 
 AXES = {a.name: a for a in (
     Axis("radius", "wall_factor", (3.0, 4.5, 6.0, REAL), "R", "inverse", disk_values=(3.0, 4.5, 6.0, 9.0),
@@ -137,7 +132,7 @@ AXES = {a.name: a for a in (
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
     Axis("grains-standard", "r_over_d", (4.5, 6.0, 9.0, 12.0), "R/d_mean near the impactor", "inverse",
          seeds=(1, 2, 3), subjects=("sphere",), level="standard", scene=tuple(sorted(GRAIN_REDUCTION.items())),
-         point_scene=tuple((v, FINE_FLOOR + FINE_GRADING) for v in (12.0, 18.0)),
+         point_scene=tuple((v, FINE_FLOOR) for v in (12.0, 18.0)),
          note="the grain size at the standard level (the one to compare with the paper) as users run it, with the "
               "catalogue's glass beads (no beads calibrated on measured contacts exist: their issue is blocked), in a "
               "quarter sector with the level's grains in a cup around the impactor's path and coarser beyond "
@@ -408,7 +403,7 @@ def floor_bias(summ: pd.DataFrame) -> dict[tuple[float, str], float]:
     return out
 
 
-# What the finest points' second coarser zone (FINE_GRADING) may do to a quantity: refinement.md's reduced-rd6, the
+# What a second coarser zone (refine_steps one more than its axis') may do to a quantity: refinement.md's reduced-rd6, the
 # graded bed settled in place (as they run) against the one-step refinement (study, variant, reference, in refinement_diffs.csv); where that
 # reference is not yet measured, against the homogeneous quarter (both steps together: no smaller bound).
 GRADING_DIFFS = (("reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter-refined-narrow"),
@@ -416,7 +411,7 @@ GRADING_DIFFS = (("reduced-rd6", "quarter-refined-narrow-2-in-place", "quarter-r
 
 
 def grading_bias(path: Path | None = None) -> dict[tuple[float, str], float]:
-    """{(v_c, quantity): relative bound} of what FINE_GRADING does: the measured difference of the graded bed from
+    """{(v_c, quantity): relative bound} of what a second coarser zone does: the measured difference of the graded bed from
     its reference, or its standard error where the difference is smaller (``floor_bias``' rule), from the first of
     GRADING_DIFFS measured at that speed with several seeds on both sides.  Empty while none is."""
     path = benchlib.RESULTS / "refinement_diffs.csv" if path is None else path
@@ -436,7 +431,7 @@ def grading_bias(path: Path | None = None) -> dict[tuple[float, str], float]:
 
 
 def _graded(study: str, x: float) -> bool:
-    """Whether a point's bed grades beyond its axis' own refinement (FINE_GRADING)."""
+    """Whether a point's bed grades beyond its axis' own refinement (its point_scene's refine_steps)."""
     ax = AXES.get(study)
     if ax is None or not ax.level:
         return False

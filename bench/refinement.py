@@ -101,9 +101,10 @@ STUDIES = {
         "zone (4x the level's grains beyond a 2x shell: `-2`) against the one-step refinement "
         "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run (its 1 m/s bed, sized for the "
         "shallower crater, has no room for the 4x zone: it is the one-step bed, so its difference there is zero by "
-        "construction and measures nothing); its beds settled by their grains held by fine grains strayed onto the "
-        "coarse surface (seed 2's never settled), so R/d 12 runs them settled in place (`-in-place`), the variant "
-        "that prices it",
+        "construction and measures nothing); its beds settled by their grains were held by fine grains strayed onto the "
+        "coarse surface (seed 2's never settled), and settled in place (`-in-place`) by the same strays in the outer "
+        "zone (not done: stopped past 150k steps at 6-22x its threshold), so the grain-size axis does not grade "
+        "further (docs/scene-model.md)",
         scene=(("r_over_d", 6.0),), also=("quarter", "quarter-refined-narrow"), **STANDARD),
 }
 

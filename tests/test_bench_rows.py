@@ -430,12 +430,18 @@ def test_a_point_whose_beds_settled_at_the_floor_is_drawn_within_the_settle_axis
                                      grading=ungraded)
 
 
-def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_at_r_d_6(tmp_path):
+def test_a_point_whose_bed_grades_further_is_drawn_within_what_the_grading_did_at_r_d_6(tmp_path, monkeypatch):
+    import dataclasses
+
     import convergence
 
     def law(q, x, v_c):
         return v_c * (1 - 0.6 / x) if q == "d" else 0.05
 
+    assert not convergence._graded("grains-standard", 12.0)  # no point grades further now
+    ax = convergence.AXES["grains-standard"]
+    monkeypatch.setitem(convergence.AXES, "grains-standard",
+                        dataclasses.replace(ax, point_scene=((12.0, (("refine_steps", 2),)),)))
     assert convergence._graded("grains-standard", 12.0) and not convergence._graded("grains-standard", 9.0)
     # refinement_diffs.csv: the graded bed against the one-step refinement where measured, else against the quarter
     diffs = tmp_path / "diffs.csv"
