@@ -424,7 +424,8 @@ def grading_bias(path: Path | None = None) -> dict[tuple[float, str], float]:
         g = diffs[(diffs.study == study) & (diffs.variant == variant) & (diffs.reference == reference)]
         for r in g.itertuples():
             # a difference of exactly zero is the same bed run twice (a bed with no room for the extra zone: at
-            # R/d 6 the 1 m/s bed), no measurement of the grading
+            # R/d 6 the 1 m/s bed), no measurement of the grading (refinement.compare leaves such runs out; a CSV
+            # written before it did may hold them)
             if np.isfinite(r.diff) and np.isfinite(r.se) and r.diff != 0.0:
                 out[(round(float(r.v_c), 6), r.quantity)] = max(abs(float(r.diff)), float(r.se))
     return out

@@ -100,8 +100,8 @@ STUDIES = {
         "against the homogeneous quarter (`quarter`), the refinement's error alone at R/d 6; and a second coarser "
         "zone (4x the level's grains beyond a 2x shell: `-2`) against the one-step refinement "
         "(`quarter-refined-narrow`), the price of the cheaper bed R/d 12 would run (its 1 m/s bed, sized for the "
-        "shallower crater, has no room for the 4x zone: it is the one-step bed, so its difference there is zero by "
-        "construction and measures nothing); its beds settled by their grains were held by fine grains strayed onto the "
+        "shallower crater, has no room for the 4x zone: it is the one-step bed, the same runs: not compared); its "
+        "beds settled by their grains were held by fine grains strayed onto the "
         "coarse surface (seed 2's never settled), and settled in place (`-in-place`) by the same strays in the outer "
         "zone (not done: stopped past 150k steps at 6-22x its threshold), so the grain-size axis does not grade "
         "further (docs/scene-model.md)",
@@ -396,6 +396,15 @@ def force_noise(history: Path) -> float:
     return float(np.std(fine - coarse) / np.mean(coarse))
 
 
+def same_runs(a: pd.DataFrame, b: pd.DataFrame) -> bool:
+    """Whether two variants' rows at a speed are the same runs: the same seeds, every quantity equal to the last
+    digit (LIGGGHTS on one rank repeats a deck exactly; a variant whose change a bed has no room for runs the
+    reference's deck)."""
+    key = ["seed", *QUANTITIES]
+    x, y = a[key].sort_values("seed").to_numpy(float), b[key].sort_values("seed").to_numpy(float)
+    return x.shape == y.shape and bool(np.array_equal(x, y, equal_nan=True))
+
+
 def compare(df: pd.DataFrame, study: Study, reference: str | None = None) -> pd.DataFrame:
     """Per reduced variant and speed: the reference's and the variant's mean +/- sd over seeds, their difference
     (relative to the reference's mean), its standard error and whether it is within WITHIN of them."""
@@ -408,6 +417,12 @@ def compare(df: pd.DataFrame, study: Study, reference: str | None = None) -> pd.
         var = df[df["variant"] == variant]
         for v in sorted(set(ref["v_c"]) & set(var["v_c"])):
             a, b = ref[ref["v_c"] == v], var[var["v_c"] == v]
+            earlier = [df[(df["variant"] == o) & (df["v_c"] == v)] for o in list(study.variants)[:list(
+                study.variants).index(variant)]]
+            if same_runs(a, b) or any(same_runs(e, b) for e in earlier if len(e)):
+                # the same beds and impacts as the reference's, or as a variant's compared before it (a scene the
+                # variant leaves as it was): no comparison, or one already counted
+                continue
             row = {"variant": variant, "v_c": v, "seeds_ref": len(a), "seeds": len(b)}
             for q in QUANTITIES:
                 ma, mb = a[q].mean(), b[q].mean()

@@ -666,3 +666,20 @@ def test_the_settle_floor_reads_where_the_rule_stops_and_what_follows():
     p = settle_floor.bed_of("none", 0.04, 33440)
     assert p.contacts.rolling[0] == 0.0 and settle_floor.bed_of("epsd2", 0.04, 33440).contacts.rolling_model == "epsd2"
     assert p.max_settle_steps == p.min_settle_steps + 33440 and max(p.grain_bins)[0] == pytest.approx(1.928e-3, rel=1e-3)
+
+
+def test_a_variant_whose_runs_are_another_s_is_not_compared_again():
+    """A variant whose change a bed has no room for runs the same decks as the reference (or as a variant compared
+    before it): its identical rows at that speed are no comparison, and not a second count of one."""
+    import refinement
+
+    study = refinement.Study("s", "x.toml", (1, 2), {"ref": {}, "a": {"k": 1}, "b": {"k": 2}}, "ref", "")
+    rows = []
+    for variant, shift in (("ref", {1.0: 0.0, 5.0: 0.0}), ("a", {1.0: 0.1, 5.0: 0.2}), ("b", {1.0: 0.1, 5.0: 0.0})):
+        for v in (1.0, 5.0):
+            for seed in (1, 2):
+                rows.append({"variant": variant, "v_c": v, "seed": seed,
+                             **{q: 1.0 + 0.01 * seed + shift[v] for q in refinement.QUANTITIES}})
+    cmp = refinement.compare(pd.DataFrame(rows), study)
+    # a differs at both speeds; b is a's runs at 1 m/s (counted once) and the reference's at 5 m/s (no comparison)
+    assert sorted(zip(cmp.variant, cmp.v_c)) == [("a", 1.0), ("a", 5.0)]

@@ -115,9 +115,9 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
             if checkpoint:
                 how.append(f"from its checkpoint at step {checkpoint['step']:,}")
             log(f"  start {task.name} ({', '.join(how)})")
-        rc, runner_cls, wall, cpu = launch(cmd, rd, hang_timeout, stop, env={process.TOKEN_VAR: token, **machine.env()},
-                                           on_start=lambda pid: write_status(rd, State.RUNNING,
-                                                                             child=process.record(pid, token)))
+        rc, runner_cls, wall, _ = launch(cmd, rd, hang_timeout, stop, env={process.TOKEN_VAR: token, **machine.env()},
+                                         on_start=lambda pid: write_status(rd, State.RUNNING,
+                                                                           child=process.record(pid, token)))
         screen, logtext = _read(rd / "stdout.txt"), _read(rd / "log.liggghts")
         if shutil.disk_usage(rd).free < MIN_FREE_BYTES:
             # LIGGGHTS does not check its writes: a full disk leaves truncated files and exit 0
@@ -128,7 +128,7 @@ def _execute_run(task: Task, machine: Machine, ranks: int, max_retries: int, han
                                        tuple(integrity.screen_lines(screen)[-3:]), tuple(failures.scan_warnings(screen)))
         else:
             verdict = failures.classify(rc, screen, logtext, present)
-        record = {"attempt": attempt, "exit_status": rc, "wall_time": wall, "cpu_time": cpu, "timestep": params.timestep,
+        record = {"attempt": attempt, "exit_status": rc, "wall_time": wall, "timestep": params.timestep,
                   "class": verdict.cls, "lines": list(verdict.lines), "warnings": list(verdict.warnings),
                   **({"resumed_from_step": checkpoint["step"]} if checkpoint else {})}
         if verdict.ok:
