@@ -1006,7 +1006,7 @@ GRAIN_AXIS = "grains-standard"  # the axis a level converged in grain size is ch
 GRAIN_TOLERANCE = 0.05  # within 5 % of the truth extrapolated to the paper's beads, in d and t_c at 1-5 m/s
 GRAIN_QUANTITIES = ("d", "t_c")
 GRAIN_LEVEL_COLUMNS = ["value", "x", "worst_error", "worst_at", "error_bound", "core_h_per_case", "n_grains", "seeds",
-                       "converged"]
+                       "speeds", "converged", "provisional"]
 
 
 def grain_points(summ: pd.DataFrame) -> pd.DataFrame:
@@ -1153,24 +1153,48 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
             truth[(float(v_c), q)] = e
     rows = []
     for value, s in s_ax.groupby("value", sort=False):
-        errs = []
-        for (v_c, q), e in truth.items():
-            r = s[np.isclose(s.v_c, v_c)]
-            if r.empty:
-                break
-            m = float(r.iloc[0][f"{q}_mean"])
-            floor = float(r.iloc[0].get(f"{q}_floor", 0.0))  # the point's own bound where its beds are at the floor
-            ends = [(m + sign * floor) / t - 1 for t in (e["q_at_lo"], e["q_at_hi"]) if np.isfinite(t) and t
-                    for sign in (-1, 1)]
-            errs.append((m / e["q_at"] - 1, ends, v_c, q))
-        else:
-            worst = max(errs, key=lambda t: abs(t[0]))
-            bound = max(abs(x) for err, ends, _, _ in errs for x in [err, *ends])
-            rows.append({"value": value, "x": float(s["x"].iloc[0]), "worst_error": worst[0],
-                         "worst_at": f"{worst[3]} at {worst[2]:g} m/s", "error_bound": bound,
-                         "core_h_per_case": float(s["core_s"].median()) / 3600, "n_grains": int(s["n_grains"].median()),
-                         "seeds": int(s["n"].min()), "converged": bool(abs(worst[0]) <= GRAIN_TOLERANCE)})
+        row = _level_row(value, s, truth)
+        if row is not None:
+            rows.append({**row, "converged": bool(abs(row["worst_error"]) <= GRAIN_TOLERANCE), "provisional": False})
+    # a finer point short of its seeds: what its seeds measured so far against the same truth (not one it made),
+    # over the speeds it has, its scatter borrowed from the finest complete point (``_provisional``); never named
+    finest = by_fineness(ax, s_ax).iloc[-1]["x"]
+    s_all = summ[(summ.study == ax.name) & (summ.subject == "sphere")]
+    for value, s in s_all[s_all["x"] > finest].groupby("value", sort=False):
+        sd = {(float(r["v_c"]), q): float(r.get(f"{q}_sd", math.nan)) for _, r in s_ax[np.isclose(s_ax["x"], finest)].iterrows()
+              for q in GRAIN_QUANTITIES}
+        row = _level_row(value, s, {k: e for k, e in truth.items() if np.isclose(s.v_c, k[0]).any()}, sd)
+        if row is not None:
+            rows.append({**row, "converged": False, "provisional": True})
     return pd.DataFrame(rows).sort_values("x").reset_index(drop=True) if rows else pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
+
+
+def _level_row(value, s: pd.DataFrame, truth: dict, borrowed_sd: dict | None = None) -> dict | None:
+    """A point's worst error against ``truth`` ({(v_c, q): grain_truth}) over its speeds and quantities, the largest
+    |error| within the truth's spread and the point's own bounds (its floor's; with ``borrowed_sd``, {(v_c, q): sd},
+    a short point's scatter: that sd over the root of its seeds), its cost and seeds; None where a speed of ``truth``
+    has no row or ``truth`` is empty."""
+    errs = []
+    for (v_c, q), e in truth.items():
+        r = s[np.isclose(s.v_c, v_c)]
+        if r.empty:
+            return None
+        m = float(r.iloc[0][f"{q}_mean"])
+        own = float(r.iloc[0].get(f"{q}_floor", 0.0))  # the point's own bound where its beds are at the floor
+        if borrowed_sd is not None:
+            own = math.hypot(own, np.nan_to_num(borrowed_sd.get((v_c, q), math.nan)) / math.sqrt(int(r.iloc[0]["n"])))
+        ends = [(m + sign * own) / t - 1 for t in (e["q_at_lo"], e["q_at_hi"]) if np.isfinite(t) and t
+                for sign in (-1, 1)]
+        errs.append((m / e["q_at"] - 1, ends, v_c, q))
+    if not errs:
+        return None
+    worst = max(errs, key=lambda t: abs(t[0]))
+    bound = max(abs(x) for err, ends, _, _ in errs for x in [err, *ends])
+    speeds = sorted({v for _, _, v, _ in errs})
+    return {"value": value, "x": float(s["x"].iloc[0]), "worst_error": worst[0],
+            "worst_at": f"{worst[3]} at {worst[2]:g} m/s", "error_bound": bound,
+            "core_h_per_case": float(s["core_s"].median()) / 3600, "n_grains": int(s["n_grains"].median()),
+            "seeds": int(s["n"].min()), "speeds": " / ".join(f"{v:g}" for v in speeds)}
 
 
 # Fig. 2 and the held-out spheres (the paper's sphere campaigns the scorecard scores; the containers and the disk
@@ -1210,6 +1234,8 @@ def level_scorecard_md(x: float) -> str:
 def pick_grain_level(g: pd.DataFrame):
     """(the point named, whether it is within GRAIN_TOLERANCE) of a grain_level table: the cheapest converged point,
     else the closest one; None for an empty table.  The one rule the report and the ladder both state."""
+    if "provisional" in g:  # a point short of its seeds is shown, never named
+        g = g[~g["provisional"].astype(str).str.lower().eq("true")]
     if g.empty:
         return None
     ok = g[g["converged"].astype(bool)]
@@ -1236,12 +1262,18 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
               "a quantity flat along the axis (its last two points agree within their scatter: the rule every axis' "
               "converged value follows), its finest point; the largest |error| "
               "within the extrapolations' 16-84 % spreads (and the floor's bound on a point at the floor), and its cost a case (impact and its share of the bed, "
-              f"measured); converged: the worst error within {100 * GRAIN_TOLERANCE:g} %.\n",
+              f"measured); converged: the worst error within {100 * GRAIN_TOLERANCE:g} %. A finer point short of its "
+              "seeds is shown against the same truth (the complete points' own), over the speeds it has, its scatter "
+              "borrowed from the finest complete point's seeds in its bound: provisional, and never the one named.\n",
               "| R/d | worst error (where) | within the spread | core-hours a case | grains | seeds | converged |",
               "|---|---|---|---|---|---|---|"]
     for _, r in g.iterrows():
+        seeds, verdict_cell = f"{r['seeds']}", "yes" if r["converged"] else "no"
+        if str(r.get("provisional", False)).lower() == "true":
+            seeds = f"{r['seeds']} of {len(ax.seeds)}"
+            verdict_cell = f"provisional (at {r['speeds']} m/s; not named until its seeds are in)"
         lines.append(f"| {r['x']:g} | {100 * r['worst_error']:+.1f} % ({r['worst_at']}) | {100 * r['error_bound']:.1f} % "
-                     f"| {r['core_h_per_case']:.2f} | {r['n_grains']:,} | {r['seeds']} | {'yes' if r['converged'] else 'no'} |")
+                     f"| {r['core_h_per_case']:.2f} | {r['n_grains']:,} | {seeds} | {verdict_cell} |")
     best, converged = pick_grain_level(g)
     if not converged:
         lines.append(f"\nNo point is within {100 * GRAIN_TOLERANCE:g} %: the closest, R/d {best['x']:g}, is "

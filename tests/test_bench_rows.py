@@ -351,9 +351,19 @@ def test_the_level_converged_in_grain_size_is_the_cheapest_point_within_5_percen
         f"d at {v:g} m/s" for v in (1, 3, 5)}
     text = "\n".join(convergence.grain_level_md(g, summ))
     assert "Converged in grain size: R/d 12" in text
-    # a point short of its seeds has no scatter yet: it does not count
-    short = summ.assign(n=[1 if x == 12.0 else 3 for x in summ.x])
-    assert list(convergence.grain_level(short, draws=20)["x"]) == [4.5, 6.0, 9.0]
+    # a point short of its seeds has no scatter yet: it is shown against the complete points' truth, never named
+    short = summ.assign(n=[1 if x == 12.0 else 3 for x in summ.x], d_sd=0.01, t_c_sd=0.001)
+    gs = convergence.grain_level(short, draws=20)
+    assert list(gs["x"]) == [4.5, 6.0, 9.0, 12.0] and list(gs["provisional"]) == [False, False, False, True]
+    assert round(gs["worst_error"].iloc[-1], 3) == round(expect[12.0], 3) and not gs["converged"].any()
+    assert gs["error_bound"].iloc[-1] > abs(expect[12.0])  # its borrowed scatter widens its bound
+    best, ok = convergence.pick_grain_level(gs)
+    assert best["x"] == 9.0 and not ok  # within 5 % at R/d 12, but one seed names nothing
+    text = "\n".join(convergence.grain_level_md(gs, short))
+    assert "| 1 of 3 | provisional (at 1 / 3 / 5 m/s" in text and "the closest, R/d 9," in text
+    # short of a speed too: judged over the speeds it has
+    part = short[~((short.x == 12.0) & (short.v_c == 5.0))]
+    assert convergence.grain_level(part, draws=20).set_index("x").loc[12.0, "speeds"] == "1 / 3"
     # two points are no truth: nothing is called converged
     few = summ[summ.x <= 6.0]
     assert convergence.grain_level(few, draws=20).empty
