@@ -1362,21 +1362,29 @@ def plot(summ: pd.DataFrame, path: Path) -> None:
     fig, axes = plt.subplots(len(studies), len(QUANTITIES), figsize=(3.2 * len(QUANTITIES), 2.5 * len(studies)),
                              squeeze=False)
     units = {"d": ("cm", 100), "t_c": ("ms", 1000), "a_peak": ("m/s^2", 1), "a_stop": ("m/s^2", 1)}
+    # one colour a case in every row; a point short of its axis' seeds open (its mean so far, no scatter of its own)
+    cases = sorted({(subject, float(v)) for subject, v in zip(summ["subject"], summ["v_c"])})
+    colour = {c: f"C{k % 10}" for k, c in enumerate(cases)}
     for i, name in enumerate(studies):
         for j, q in enumerate(QUANTITIES):
             ax = axes[i][j]
             for (subject, v_c), s in summ[summ.study == name].groupby(["subject", "v_c"]):
                 s = s.sort_values("x")
                 u, f = units[q]
-                ax.errorbar(s["x"], f * s[f"{q}_mean"], yerr=f * s[f"{q}_se"].fillna(0), marker="o" if subject == "sphere"
-                            else "s", ms=4, capsize=2, label=f"{subject} {v_c:g} m/s")
+                marker, c = ("o" if subject == "sphere" else "s"), colour[(subject, float(v_c))]
+                ax.errorbar(s["x"], f * s[f"{q}_mean"], yerr=f * s[f"{q}_se"].fillna(0), marker=marker, ms=4,
+                            capsize=2, color=c, label=f"{subject} {v_c:g} m/s")
+                short = s[s["n"] < len(AXES[name].seeds)]
+                if len(short):
+                    ax.plot(short["x"], f * short[f"{q}_mean"], marker, ms=5, mfc="white", color=c, zorder=3,
+                            label="_short")
             ax.set_xlabel(f"{name} ({AXES[name].unit})", fontsize=8)
             ax.set_ylabel(f"{q} ({units[q][0]})", fontsize=8)
             if AXES[name].resolution != "none" and name in ("modulus", "settle"):
                 ax.set_xscale("log")
             ax.tick_params(labelsize=7)
             if i == 0 and j == 0:
-                ax.legend(fontsize=6)
+                ax.legend(fontsize=6, title="open: short of its seeds", title_fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
