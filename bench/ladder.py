@@ -245,6 +245,10 @@ def grain_level_line(path: Path, naive: dict | None) -> str:
                 "truth to measure against.")
     best, converged = convergence.pick_grain_level(g)
     _, costs = convergence.level_scorecard(best["x"])
+    short = g[g["provisional"].astype(str).str.lower().eq("true")] if "provisional" in g else g.iloc[:0]
+    so_far = "".join(f" R/d {r['x']:g}, short of its seeds ({r['seeds']} so far), is {100 * r['worst_error']:+.1f} % off "
+                     f"in {r['worst_at']}, {r['core_h_per_case']:.2f} core-hours per case: provisional, not named."
+                     for _, r in short.iterrows())
     paper = (f" Fig. 2 and the held-out spheres at it: {sum(costs.values()):.0f} core-hours by the plan (the command "
              "in bench/results/convergence.md).")
     speed = ""
@@ -257,10 +261,10 @@ def grain_level_line(path: Path, naive: dict | None) -> str:
     if not converged:
         return (f"Converged in grain size: no point of {axis} is within {100 * convergence.GRAIN_TOLERANCE:g} % of the "
                 f"truth extrapolated to the paper's beads; the closest, R/d {best['x']:g}, is "
-                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}, {cost}." + paper)
+                f"{100 * best['worst_error']:+.1f} % off in {best['worst_at']}, {cost}." + paper + so_far)
     return (f"Converged in grain size: **standard at R/d {best['x']:g}** as {axis} runs it (quarter sector, refined "
             f"cup), worst error {100 * best['worst_error']:+.1f} % ({best['worst_at']}) against the truth extrapolated "
-            f"to the paper's beads, {cost}." + paper)
+            f"to the paper's beads, {cost}." + paper + so_far)
 
 
 def report(agg: pd.DataFrame, naive: dict | None, held: pd.DataFrame, passed: dict[str, bool] | None = None,

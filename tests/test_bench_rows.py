@@ -535,6 +535,13 @@ def test_the_ladder_names_the_level_converged_in_grain_size_with_its_speed_up_or
     assert "no point" in ladder.grain_level_line(path, None) and "-5.7 %" in ladder.grain_level_line(path, None)
     assert "0.40 core-hours per case" in ladder.grain_level_line(path, None)
     assert "faster than the naive deck of the same grains" in ladder.grain_level_line(path, naive)  # the closest's too
+    # a finer point short of its seeds is said, and not named, however close
+    pd.DataFrame([{"x": 9.0, "worst_error": -0.057, "worst_at": "d at 1 m/s", "core_h_per_case": 0.4, "seeds": 3,
+                   "converged": False, "provisional": False},
+                  {"x": 12.0, "worst_error": -0.03, "worst_at": "d at 3 m/s", "core_h_per_case": 1.3, "seeds": 1,
+                   "converged": False, "provisional": True}]).to_csv(path, index=False)
+    line = ladder.grain_level_line(path, None)
+    assert "the closest, R/d 9," in line and "R/d 12, short of its seeds (1 so far), is -3.0 % off" in line
 
 
 def test_the_reductions_error_enters_the_grain_axis_budget_combined_as_independent(tmp_path):
