@@ -1073,6 +1073,21 @@ def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFra
     return pd.DataFrame(rows)
 
 
+def short_se(p, borrowed_sd: float, q: str) -> float:
+    """The standard error of ``q`` at a summary row ``p`` short of its seeds: ``borrowed_sd`` (the finest complete
+    point's seed scatter; one seed has none of its own) over the root of its seeds, with its own floor and grading
+    bounds in quadrature (an unknown one as none: ``_provisional`` says so)."""
+    return math.sqrt((np.nan_to_num(borrowed_sd) / math.sqrt(int(p["n"]))) ** 2
+                     + float(p.get(f"{q}_floor", 0.0)) ** 2 + np.nan_to_num(float(p.get(f"{q}_grading", 0.0))) ** 2)
+
+
+def is_provisional(g: pd.DataFrame) -> pd.Series:
+    """Which rows of a grain_level table (or its CSV, read back) are points short of their seeds."""
+    if "provisional" not in g:
+        return pd.Series(False, index=g.index)
+    return g["provisional"].astype(str).str.lower().eq("true")
+
+
 def _provisional(partial: pd.DataFrame, s: pd.DataFrame, v_c: float, q: str, row: dict) -> dict:
     """What a point short of its seeds measured so far at ``v_c``, against the prediction in ``row``: its mean over
     the seeds it has, its scatter borrowed from the finest complete point's seeds (one seed has none of its own; the
@@ -1082,11 +1097,10 @@ def _provisional(partial: pd.DataFrame, s: pd.DataFrame, v_c: float, q: str, row
     if g.empty:
         return {}
     p, finest = g.iloc[0], s.iloc[-1]
-    n = int(p["n"])
     grading = float(p.get(f"{q}_grading", 0.0))
-    se = math.sqrt((float(finest[f"{q}_sd"]) / math.sqrt(n)) ** 2 + float(p.get(f"{q}_floor", 0.0)) ** 2
-                   + np.nan_to_num(grading) ** 2)
-    out = {"measured": float(p[f"{q}_mean"]), "measured_se": se, "seeds": n, "grading_known": bool(np.isfinite(grading))}
+    se = short_se(p, float(finest.get(f"{q}_sd", math.nan)), q)
+    out = {"measured": float(p[f"{q}_mean"]), "measured_se": se, "seeds": int(p["n"]),
+           "grading_known": bool(np.isfinite(grading))}
     if np.isfinite(row.get("predicted", math.nan)):
         sigma = math.hypot(se, (row["hi"] - row["lo"]) / 2)
         out["z"] = (out["measured"] - row["predicted"]) / sigma if sigma > 0 else math.nan
@@ -1159,10 +1173,10 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
     # a finer point short of its seeds: what its seeds measured so far against the same truth (not one it made),
     # over the speeds it has, its scatter borrowed from the finest complete point (``_provisional``); never named
     finest = by_fineness(ax, s_ax).iloc[-1]["x"]
+    sd = {(float(r["v_c"]), q): float(r.get(f"{q}_sd", math.nan))
+          for _, r in s_ax[np.isclose(s_ax["x"], finest)].iterrows() for q in GRAIN_QUANTITIES}
     s_all = summ[(summ.study == ax.name) & (summ.subject == "sphere")]
     for value, s in s_all[s_all["x"] > finest].groupby("value", sort=False):
-        sd = {(float(r["v_c"]), q): float(r.get(f"{q}_sd", math.nan)) for _, r in s_ax[np.isclose(s_ax["x"], finest)].iterrows()
-              for q in GRAIN_QUANTITIES}
         row = _level_row(value, s, {k: e for k, e in truth.items() if np.isclose(s.v_c, k[0]).any()}, sd)
         if row is not None:
             rows.append({**row, "converged": False, "provisional": True})
@@ -1172,17 +1186,16 @@ def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.Data
 def _level_row(value, s: pd.DataFrame, truth: dict, borrowed_sd: dict | None = None) -> dict | None:
     """A point's worst error against ``truth`` ({(v_c, q): grain_truth}) over its speeds and quantities, the largest
     |error| within the truth's spread and the point's own bounds (its floor's; with ``borrowed_sd``, {(v_c, q): sd},
-    a short point's scatter: that sd over the root of its seeds), its cost and seeds; None where a speed of ``truth``
-    has no row or ``truth`` is empty."""
+    a short point's standard error, ``short_se``), its cost and seeds; None where a speed of ``truth`` has no row or
+    ``truth`` is empty."""
     errs = []
     for (v_c, q), e in truth.items():
         r = s[np.isclose(s.v_c, v_c)]
         if r.empty:
             return None
         m = float(r.iloc[0][f"{q}_mean"])
-        own = float(r.iloc[0].get(f"{q}_floor", 0.0))  # the point's own bound where its beds are at the floor
-        if borrowed_sd is not None:
-            own = math.hypot(own, np.nan_to_num(borrowed_sd.get((v_c, q), math.nan)) / math.sqrt(int(r.iloc[0]["n"])))
+        own = (float(r.iloc[0].get(f"{q}_floor", 0.0)) if borrowed_sd is None  # its bound where beds are at the floor
+               else short_se(r.iloc[0], borrowed_sd.get((v_c, q), math.nan), q))
         ends = [(m + sign * own) / t - 1 for t in (e["q_at_lo"], e["q_at_hi"]) if np.isfinite(t) and t
                 for sign in (-1, 1)]
         errs.append((m / e["q_at"] - 1, ends, v_c, q))
@@ -1234,8 +1247,7 @@ def level_scorecard_md(x: float) -> str:
 def pick_grain_level(g: pd.DataFrame):
     """(the point named, whether it is within GRAIN_TOLERANCE) of a grain_level table: the cheapest converged point,
     else the closest one; None for an empty table.  The one rule the report and the ladder both state."""
-    if "provisional" in g:  # a point short of its seeds is shown, never named
-        g = g[~g["provisional"].astype(str).str.lower().eq("true")]
+    g = g[~is_provisional(g)]  # a point short of its seeds is shown, never named
     if g.empty:
         return None
     ok = g[g["converged"].astype(bool)]
@@ -1267,9 +1279,9 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
               "borrowed from the finest complete point's seeds in its bound: provisional, and never the one named.\n",
               "| R/d | worst error (where) | within the spread | core-hours a case | grains | seeds | converged |",
               "|---|---|---|---|---|---|---|"]
-    for _, r in g.iterrows():
+    for (_, r), short in zip(g.iterrows(), is_provisional(g)):
         seeds, verdict_cell = f"{r['seeds']}", "yes" if r["converged"] else "no"
-        if str(r.get("provisional", False)).lower() == "true":
+        if short:
             seeds = f"{r['seeds']} of {len(ax.seeds)}"
             verdict_cell = f"provisional (at {r['speeds']} m/s; not named until its seeds are in)"
         lines.append(f"| {r['x']:g} | {100 * r['worst_error']:+.1f} % ({r['worst_at']}) | {100 * r['error_bound']:.1f} % "

@@ -245,7 +245,7 @@ def grain_level_line(path: Path, naive: dict | None) -> str:
                 "truth to measure against.")
     best, converged = convergence.pick_grain_level(g)
     _, costs = convergence.level_scorecard(best["x"])
-    short = g[g["provisional"].astype(str).str.lower().eq("true")] if "provisional" in g else g.iloc[:0]
+    short = g[convergence.is_provisional(g)]
     so_far = "".join(f" R/d {r['x']:g}, short of its seeds ({r['seeds']} so far), is {100 * r['worst_error']:+.1f} % off "
                      f"in {r['worst_at']}, {r['core_h_per_case']:.2f} core-hours per case: provisional, not named."
                      for _, r in short.iterrows())
