@@ -411,15 +411,15 @@ def compare(df: pd.DataFrame, study: Study, reference: str | None = None) -> pd.
     out = []
     reference = reference or study.reference
     ref = df[df["variant"] == reference]
-    for variant in study.variants:
+    for k, variant in enumerate(study.variants):
         if variant == reference:
             continue
         var = df[df["variant"] == variant]
+        before = df[df["variant"].isin(list(study.variants)[:k])]
         for v in sorted(set(ref["v_c"]) & set(var["v_c"])):
             a, b = ref[ref["v_c"] == v], var[var["v_c"] == v]
-            earlier = [df[(df["variant"] == o) & (df["v_c"] == v)] for o in list(study.variants)[:list(
-                study.variants).index(variant)]]
-            if same_runs(a, b) or any(same_runs(e, b) for e in earlier if len(e)):
+            earlier = (e for _, e in before[before["v_c"] == v].groupby("variant"))
+            if same_runs(a, b) or any(same_runs(e, b) for e in earlier):
                 # the same beds and impacts as the reference's, or as a variant's compared before it (a scene the
                 # variant leaves as it was): no comparison, or one already counted
                 continue
