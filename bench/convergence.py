@@ -132,7 +132,7 @@ AXES = {a.name: a for a in (
     Axis("grains", "r_over_d", (4.5, 6.0, 9.0), "R/d_mean", "inverse", seeds=(1, 2)),
     Axis("grains-standard", "r_over_d", (4.5, 6.0, 9.0, 12.0), "R/d_mean near the impactor", "inverse",
          seeds=(1, 2, 3), subjects=("sphere",), level="standard", scene=tuple(sorted(GRAIN_REDUCTION.items())),
-         point_scene=tuple((v, FINE_FLOOR) for v in (12.0, 18.0)),
+         late=(18.0,), point_scene=tuple((v, FINE_FLOOR) for v in (12.0, 18.0)),
          note="the grain size at the standard level (the one to compare with the paper) as users run it, with the "
               "catalogue's glass beads (no beads calibrated on measured contacts exist: their issue is blocked), in a "
               "quarter sector with the level's grains in a cup around the impactor's path and coarser beyond "
@@ -1045,7 +1045,7 @@ def held_out(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFra
     ax = AXES[GRAIN_AXIS]
     s_ax = grain_points(summ)
     done = sorted(set(s_ax["x"])) if len(s_ax) else []
-    nxt = [float(v) for v in ax.values if float(v) > max(done, default=math.inf)]
+    nxt = [float(v) for v in (*ax.values, *ax.late) if float(v) > max(done, default=math.inf)]
     partial = summ[(summ.study == ax.name) & (summ.subject == "sphere")] if len(summ) and nxt else summ.iloc[:0]
     partial = partial[np.isclose(partial["x"], nxt[0])] if nxt and len(partial) else partial.iloc[:0]
     rows = []

@@ -487,17 +487,23 @@ def test_the_finest_grain_point_is_held_out_against_what_the_coarser_points_pred
     assert d3.predicted == pytest.approx(3 * (1 - 0.6 / 12), rel=1e-3) and d3.how == "extrapolated"
     assert h[(h.quantity == "t_c")].how.eq("flat").all()
     assert "not yet" in "\n".join(convergence.held_out_md(h))
-    # four points on the same law: the finest agrees with what the other three predicted
+    # four points on the same law: the finest agrees with what the other three predicted, and the axis' late point
+    # (R/d 18, a cluster's) is predicted through all four before it runs
     four = _grain_summ([4.5, 6.0, 9.0, 12.0], law, se=0.0005)
     h = convergence.held_out(four, draws=50)
-    assert set(h.x) == {12.0} and (h.points == 3).all() and (h.z.abs() <= convergence.HELD_OUT_SIGMA).all()
+    held, ahead = h[h.x == 12.0], h[h.x == 18.0]
+    assert set(h.x) == {12.0, 18.0} and (held.points == 3).all() and (held.z.abs() <= convergence.HELD_OUT_SIGMA).all()
+    assert len(ahead) == 6 and (ahead.points == 4).all() and ahead.measured.isna().all()
+    assert ahead[(ahead.v_c == 3.0) & (ahead.quantity == "d")].iloc[0].predicted == pytest.approx(3 * (1 - 0.6 / 18),
+                                                                                                  rel=1e-3)
     # a finest point 10 % deeper than the law: d is said not to agree, t_c (flat) still does
     off = four.copy()
     off.loc[off.x == 12.0, "d_mean"] *= 1.1
     text = "\n".join(convergence.held_out_md(convergence.held_out(off, draws=50)))
-    rows = [r for r in text.splitlines() if r.startswith("| ") and "| d |" in r]
+    at12 = [r for r in text.splitlines() if r.startswith("| ") and r.split("|")[4].strip() == "12"]
+    rows = [r for r in at12 if "| d |" in r]
     assert len(rows) == 3 and all("| no (" in r for r in rows)
-    assert all("| yes (" in r for r in text.splitlines() if "| t_c |" in r)
+    assert all("| yes (" in r for r in at12 if "| t_c |" in r)
     assert convergence.held_out(_grain_summ([4.5, 6.0], law, se=0.0005), draws=50).empty  # two points predict nothing
     # the next point with one seed of three: what it measured so far, its scatter the finest complete point's
     partial = four.assign(n=[1 if x == 12.0 else 3 for x in four.x], d_sd=0.002, t_c_sd=0.002)
