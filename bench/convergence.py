@@ -924,8 +924,9 @@ def report(df: pd.DataFrame, path_md: Path, path_png: Path, grain_wall: float | 
     lines += real_beads_md(summ)
     lines += held_out_md(held_out(summ))
     lines += reductions_md(path_md.with_name("refinement_diffs.csv"))
-    gl = grain_level(summ)
-    lines += grain_level_md(gl, summ)
+    truth = grain_truths(summ)
+    gl = grain_level(summ, truth=truth)
+    lines += grain_level_md(gl, summ, truth)
     gl.to_csv(path_md.with_name("convergence_grain_level.csv"), index=False)
     lines += missing_md(summ, grain_wall)
     b = budget(summ)
@@ -1146,25 +1147,51 @@ def held_out_md(h: pd.DataFrame) -> list[str]:
     return lines + [""]
 
 
-def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> pd.DataFrame:
+def grain_truths(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS) -> dict:
+    """{(v_c, q): grain_truth at the paper's beads} over the complete points of the grain-size axis, every speed and
+    quantity; empty while any of them has no truth."""
+    ax = AXES[GRAIN_AXIS]
+    s_ax = grain_points(summ)
+    truth = {}
+    for v_c, s in (s_ax.groupby("v_c") if len(s_ax) else ()):
+        s = by_fineness(ax, s)
+        for q in GRAIN_QUANTITIES:
+            e = grain_truth(ax, s, q, draws)
+            if e is None:
+                return {}
+            truth[(float(v_c), q)] = e
+    return truth
+
+
+def needed_x(truth: dict, tolerance: float = GRAIN_TOLERANCE) -> tuple[float, str] | None:
+    """(R/d, where) a point would need for each extrapolated quantity's power law, through the points' means, to
+    come within ``tolerance`` of its own value at the paper's beads, and stay within it for every finer grain: the
+    largest over the speeds and quantities of ``truth`` (a flat one needs nothing finer).  A guide from the fitted
+    form, not a measurement (the form is tested by the held-out point); None where nothing is extrapolated."""
+    ax = AXES[GRAIN_AXIS]
+    xs = np.geomspace(1.0, REAL_R_OVER_D, 4001)
+    h = np.array([_h(ax, x) for x in xs])
+    need = []
+    for (v_c, q), e in truth.items():
+        if e.get("how") != "extrapolated":
+            continue
+        far = np.nonzero(np.abs((e["q_inf"] + e["a"] * h ** e["p"]) / e["q_at"] - 1) > tolerance)[0]
+        need.append((float(xs[min(far[-1] + 1, len(xs) - 1)]) if len(far) else float(xs[0]), f"{q} at {v_c:g} m/s"))
+    return max(need) if need else None
+
+
+def grain_level(summ: pd.DataFrame, draws: int = EXTRAPOLATION_DRAWS, truth: dict | None = None) -> pd.DataFrame:
     """Each point of the standard level's grain-size axis against the truth extrapolated to the paper's beads
     (``grain_truth`` at REAL_R_OVER_D, per speed and quantity): the worst error over d and t_c at every speed,
     where it is, the largest |error| within the extrapolations' 16-84 % spreads and, for a point whose beds settled at
     the floor, within its own bound (``with_floor_bound``): how well the error is known; the point's cost a case and its fewest seeds; converged = the worst error within GRAIN_TOLERANCE.  Only points with
     every seed of the axis count.  Empty while any speed and quantity has no truth (fewer than three points, or
-    neither flat nor a power law through them)."""
+    neither flat nor a power law through them); ``truth``: ``grain_truths`` already drawn."""
     ax = AXES[GRAIN_AXIS]
     s_ax = grain_points(summ)
-    if s_ax.empty:
+    truth = grain_truths(summ, draws) if truth is None else truth
+    if s_ax.empty or not truth:
         return pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
-    truth = {}
-    for v_c, s in s_ax.groupby("v_c"):
-        s = by_fineness(ax, s)
-        for q in GRAIN_QUANTITIES:
-            e = grain_truth(ax, s, q, draws)
-            if e is None:
-                return pd.DataFrame(columns=GRAIN_LEVEL_COLUMNS)
-            truth[(float(v_c), q)] = e
     rows = []
     for value, s in s_ax.groupby("value", sort=False):
         row = _level_row(value, s, truth)
@@ -1256,8 +1283,9 @@ def pick_grain_level(g: pd.DataFrame):
     return ok.loc[ok["core_h_per_case"].idxmin()], True
 
 
-def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
-    """The level converged in grain size: the cheapest point of the axis within GRAIN_TOLERANCE, or why none is."""
+def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame, truth: dict | None = None) -> list[str]:
+    """The level converged in grain size: the cheapest point of the axis within GRAIN_TOLERANCE, or why none is
+    (with ``truth``, ``grain_truths``: where the fits put a point within it, ``needed_x``)."""
     ax = AXES[GRAIN_AXIS]
     lines = [f"## The level converged in grain size ({GRAIN_AXIS})\n"]
     if g.empty:
@@ -1289,7 +1317,13 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame) -> list[str]:
     best, converged = pick_grain_level(g)
     if not converged:
         lines.append(f"\nNo point is within {100 * GRAIN_TOLERANCE:g} %: the closest, R/d {best['x']:g}, is "
-                     f"{100 * best['worst_error']:+.1f} % off; finer grains than the axis reaches are needed.\n")
+                     f"{100 * best['worst_error']:+.1f} % off; finer grains than the axis reaches are needed.")
+        need = needed_x(truth) if truth else None
+        if need is not None:
+            lines[-1] += (f" The power laws through the points' means come within {100 * GRAIN_TOLERANCE:g} % of "
+                          f"their values at the paper's beads from R/d {need[0]:.0f} on ({need[1]} the last; a guide "
+                          "from the fitted form, not a measurement).")
+        lines[-1] += "\n"
     else:
         known = "known within" if best["error_bound"] <= GRAIN_TOLERANCE else "not known within"
         lines.append(f"\nConverged in grain size: R/d {best['x']:g} ({GRAIN_AXIS}: {dict(ax.scene)}), worst error "

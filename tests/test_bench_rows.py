@@ -361,6 +361,10 @@ def test_the_level_converged_in_grain_size_is_the_cheapest_point_within_5_percen
     assert best["x"] == 9.0 and not ok  # within 5 % at R/d 12, but one seed names nothing
     text = "\n".join(convergence.grain_level_md(gs, short))
     assert "| 1 of 3 | provisional (at 1 / 3 / 5 m/s" in text and "the closest, R/d 9," in text
+    # where the fitted law comes within 5 % of its value at the beads: (1 - 0.6 / x) / truth >= 0.95 from R/d 10 on
+    text = "\n".join(convergence.grain_level_md(gs, short, convergence.grain_truths(short, draws=20)))
+    assert "within 5 % of their values at the paper's beads from R/d 10 on (d at" in text
+    assert convergence.needed_x({(3.0, "t_c"): {"how": "flat", "q_at": 0.05}}) is None  # a flat quantity needs nothing
     # short of a speed too: judged over the speeds it has
     part = short[~((short.x == 12.0) & (short.v_c == 5.0))]
     assert convergence.grain_level(part, draws=20).set_index("x").loc[12.0, "speeds"] == "1 / 3"
