@@ -1,7 +1,6 @@
 """The notebook API on a real tiny campaign with replicate beds (two seeds)."""
 
 import math
-import shutil
 
 import pytest
 from conftest import LIGGGHTS_MARKS, REPO, campaign_cli

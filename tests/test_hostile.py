@@ -23,7 +23,7 @@ from campaign.read.cost import BudgetError, check_budget, plan_cost
 from campaign.read.progress import Display
 from campaign.run import local, tasks as run_tasks
 from campaign.run.local import check_ranks
-from campaign.run.tasks import Task, tasks_for
+from campaign.run.tasks import tasks_for
 from campaign.rundir.layout import case_label, find_runs_root
 from campaign.rundir.store import effective_state, is_done, write_status
 

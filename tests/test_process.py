@@ -21,7 +21,7 @@ from conftest import needs_liggghts
 
 from campaign.machine import Machine
 from campaign.run import process
-from campaign.run.process import launch, reap_stale
+from campaign.run.process import launch
 from campaign.rundir import pids
 from campaign.rundir.store import effective_state, write_status
 

@@ -93,7 +93,7 @@ def test_slurm_campaign_equals_the_local_executor(slurm, tmp_path):
     # idempotent: a second submit while queued submits nothing
     again = campaign_cli("submit", batch, env=slurm, check=True)
     assert "nothing to submit" in again.stdout
-    rep = wait_states(batch, slurm, lambda c: c.get("done", 0) == 4)
+    wait_states(batch, slurm, lambda c: c.get("done", 0) == 4)
     cdir = batch.parent / "runs" / "tiny"
     for d in cdir.glob("*-*"):
         rec = json.loads((d / "batch.json").read_text())
