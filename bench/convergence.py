@@ -1176,7 +1176,8 @@ def needed_x(truth: dict, tolerance: float = GRAIN_TOLERANCE) -> tuple[float, st
         if e.get("how") != "extrapolated":
             continue
         far = np.nonzero(np.abs((e["q_inf"] + e["a"] * h ** e["p"]) / e["q_at"] - 1) > tolerance)[0]
-        need.append((float(xs[min(far[-1] + 1, len(xs) - 1)]) if len(far) else float(xs[0]), f"{q} at {v_c:g} m/s"))
+        # the law meets its own value at the beads (the grid's last point), so a point beyond the tolerance has a finer one
+        need.append((float(xs[far[-1] + 1]) if len(far) else float(xs[0]), f"{q} at {v_c:g} m/s"))
     return max(need) if need else None
 
 
@@ -1316,14 +1317,13 @@ def grain_level_md(g: pd.DataFrame, summ: pd.DataFrame, truth: dict | None = Non
                      f"| {r['core_h_per_case']:.2f} | {r['n_grains']:,} | {seeds} | {verdict_cell} |")
     best, converged = pick_grain_level(g)
     if not converged:
-        lines.append(f"\nNo point is within {100 * GRAIN_TOLERANCE:g} %: the closest, R/d {best['x']:g}, is "
-                     f"{100 * best['worst_error']:+.1f} % off; finer grains than the axis reaches are needed.")
         need = needed_x(truth) if truth else None
-        if need is not None:
-            lines[-1] += (f" The power laws through the points' means come within {100 * GRAIN_TOLERANCE:g} % of "
-                          f"their values at the paper's beads from R/d {need[0]:.0f} on ({need[1]} the last; a guide "
-                          "from the fitted form, not a measurement).")
-        lines[-1] += "\n"
+        where = ("" if need is None else
+                 f" The power laws through the points' means come within {100 * GRAIN_TOLERANCE:g} % of their values at "
+                 f"the paper's beads from R/d {need[0]:.0f} on ({need[1]} the last; a guide from the fitted form, not a "
+                 "measurement).")
+        lines.append(f"\nNo point is within {100 * GRAIN_TOLERANCE:g} %: the closest, R/d {best['x']:g}, is "
+                     f"{100 * best['worst_error']:+.1f} % off; finer grains than the axis reaches are needed.{where}\n")
     else:
         known = "known within" if best["error_bound"] <= GRAIN_TOLERANCE else "not known within"
         lines.append(f"\nConverged in grain size: R/d {best['x']:g} ({GRAIN_AXIS}: {dict(ax.scene)}), worst error "
